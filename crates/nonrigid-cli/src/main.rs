@@ -1,0 +1,62 @@
+//! `nonrigid`: the one binary. Argument parsing and wiring only; every algorithm lives in a
+//! library crate. Each subcommand has its own module with an `Args` struct and a `run` function.
+
+mod error;
+mod eval_cmd;
+mod mesh_cmd;
+mod spectral_cmd;
+mod synth_cmd;
+mod track_cmd;
+
+use clap::{Parser, Subcommand};
+
+/// Non-rigid 3D shape retrieval: the SHREC'15 track's methods, its evaluation and a benchmark
+/// generator.
+#[derive(Parser)]
+#[command(name = "nonrigid", version, about, long_about = None)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Inspect, convert and repair mesh files.
+    #[command(subcommand)]
+    Mesh(mesh_cmd::MeshCommand),
+    /// Evaluate dissimilarity matrices against a .cla classification (NN, FT, ST, E, DCG, PR).
+    Eval(eval_cmd::EvalArgs),
+    /// The k smallest Laplace-Beltrami eigenpairs of a mesh.
+    Spectrum(spectral_cmd::SpectrumArgs),
+    /// Per-vertex spectral signatures (HKS, SI-HKS, WKS) of a mesh.
+    Signature(spectral_cmd::SignatureArgs),
+    /// Generate a SHREC'15-like benchmark of articulated shapes.
+    Synth(synth_cmd::SynthArgs),
+    /// List the SHREC'15 runs and baselines and whether each is implemented.
+    Runs(track_cmd::RunsArgs),
+    /// Run the track: every run's matrix, the evaluation and report.html.
+    Track(track_cmd::TrackArgs),
+    /// Compute one run's descriptors of meshes (as .npy).
+    Describe(track_cmd::DescribeArgs),
+    /// Compute one run's dissimilarity matrix on a database.
+    Matrix(track_cmd::MatrixArgs),
+}
+
+fn main() {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Mesh(c) => mesh_cmd::run(c),
+        Command::Eval(a) => eval_cmd::run(a),
+        Command::Spectrum(a) => spectral_cmd::run_spectrum(a),
+        Command::Signature(a) => spectral_cmd::run_signature(a),
+        Command::Synth(a) => synth_cmd::run(a),
+        Command::Runs(a) => track_cmd::run_runs(a),
+        Command::Track(a) => track_cmd::run_track(a),
+        Command::Describe(a) => track_cmd::run_describe(a),
+        Command::Matrix(a) => track_cmd::run_matrix(a),
+    };
+    if let Err(err) = result {
+        eprintln!("error: {}", error::message(&err));
+        std::process::exit(error::exit_code(&err));
+    }
+}

@@ -1,0 +1,1 @@
+//! nonrigid-encode (under construction).

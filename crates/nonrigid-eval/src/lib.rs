@@ -1,0 +1,1 @@
+//! nonrigid-eval (under construction).

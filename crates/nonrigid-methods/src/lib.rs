@@ -1,0 +1,1 @@
+//! nonrigid-methods (under construction).

@@ -1,0 +1,1 @@
+//! nonrigid-spectral (under construction).

@@ -1,0 +1,1 @@
+//! nonrigid-synth (under construction).

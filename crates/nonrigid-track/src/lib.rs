@@ -1,0 +1,1 @@
+//! nonrigid-track (under construction).
