@@ -12,7 +12,15 @@
 //! ```
 
 pub mod cache;
+pub mod check;
 pub mod error;
+pub mod geodesic;
+pub mod io;
+pub mod normalize;
+pub mod primitives;
+pub mod repair;
+pub mod sample;
+pub mod topology;
 pub mod trimesh;
 
 pub use error::MeshError;

@@ -1,0 +1,1 @@
+//! Normalisation: area-weighted centring, unit area or unit bounding sphere scaling, bounding sphere.

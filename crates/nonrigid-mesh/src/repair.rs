@@ -1,0 +1,1 @@
+//! Opt-in repair steps: unreferenced vertices, duplicate vertices, degenerate and duplicate faces, largest component.
