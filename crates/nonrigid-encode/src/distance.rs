@@ -157,7 +157,10 @@ mod tests {
         let r = (-1.0 / 3.0 + 4.0 / 3.0) / (2.0f64.sqrt() * (42.0f64 / 9.0).sqrt());
         assert!(close(Distance::Correlation.eval(&a, &b), 1.0 - r));
         // min sum = 1 + 0 + 3 = 4; min(6, 5) = 5.
-        assert!(close(Distance::HistogramIntersection.eval(&a, &b), 1.0 - 4.0 / 5.0));
+        assert!(close(
+            Distance::HistogramIntersection.eval(&a, &b),
+            1.0 - 4.0 / 5.0
+        ));
         let p = [0.5f32, 0.5];
         let q = [0.25f32, 0.75];
         let j = 0.25 * (2.0f64).ln() + (-0.25) * (0.5f64 / 0.75).ln();

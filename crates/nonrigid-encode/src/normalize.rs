@@ -23,7 +23,11 @@ pub fn l1(v: &mut [f32]) {
 
 /// Scale to unit L2 norm (computed in f64).
 pub fn l2(v: &mut [f32]) {
-    let s: f64 = v.iter().map(|&z| (z as f64) * (z as f64)).sum::<f64>().sqrt();
+    let s: f64 = v
+        .iter()
+        .map(|&z| (z as f64) * (z as f64))
+        .sum::<f64>()
+        .sqrt();
     if s > 0.0 {
         v.iter_mut().for_each(|z| *z = (*z as f64 / s) as f32);
     }

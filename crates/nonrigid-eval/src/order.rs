@@ -36,14 +36,14 @@ pub struct Labels {
 /// Compares two model ids the SHREC way: all-digit ids numerically (then by text, so `07`
 /// and `7` still have a fixed order), before all other ids, which compare as strings.
 pub fn compare_ids(a: &str, b: &str) -> Ordering {
-    let num = |s: &str| {
+    fn num(s: &str) -> Option<&str> {
         if !s.is_empty() && s.bytes().all(|c| c.is_ascii_digit()) {
             // Compare digit strings by value without overflow: strip zeros, then length, then text.
             Some(s.trim_start_matches('0'))
         } else {
             None
         }
-    };
+    }
     match (num(a), num(b)) {
         (Some(x), Some(y)) => x
             .len()

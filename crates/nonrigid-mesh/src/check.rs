@@ -137,14 +137,20 @@ impl CheckReport {
                 out.push(format!("{n} {what}"));
             }
         };
-        add(self.non_finite_coordinates, "vertices with non-finite coordinates");
+        add(
+            self.non_finite_coordinates,
+            "vertices with non-finite coordinates",
+        );
         add(self.boundary_edges, "boundary edges");
         add(self.boundary_loops, "boundary loops");
         add(self.non_manifold_edges, "non-manifold edges");
         add(self.non_manifold_vertices, "non-manifold vertices");
         add(self.zero_area_faces, "zero-area faces");
         add(self.duplicate_faces, "duplicate faces");
-        add(self.duplicate_vertex_positions, "duplicate vertex positions");
+        add(
+            self.duplicate_vertex_positions,
+            "duplicate vertex positions",
+        );
         add(self.unreferenced_vertices, "unreferenced vertices");
         if self.components > 1 {
             out.push(format!("{} components", self.components));

@@ -63,11 +63,7 @@ pub fn icosphere(subdivisions: u32) -> TriMesh {
             let key = (a.min(b), a.max(b));
             *mid.entry(key).or_insert_with(|| {
                 let (pa, pb) = (positions[a as usize], positions[b as usize]);
-                positions.push(normalized([
-                    pa[0] + pb[0],
-                    pa[1] + pb[1],
-                    pa[2] + pb[2],
-                ]));
+                positions.push(normalized([pa[0] + pb[0], pa[1] + pb[1], pa[2] + pb[2]]));
                 (positions.len() - 1) as u32
             })
         };
@@ -204,7 +200,10 @@ pub fn cube() -> TriMesh {
 /// # Panics
 /// If `segments < 3` or `rings == 0`.
 pub fn cylinder(radius: f64, height: f64, segments: usize, rings: usize) -> TriMesh {
-    assert!(segments >= 3 && rings >= 1, "cylinder needs segments >= 3, rings >= 1");
+    assert!(
+        segments >= 3 && rings >= 1,
+        "cylinder needs segments >= 3, rings >= 1"
+    );
     let mut positions = Vec::with_capacity(segments * (rings + 1) + 2);
     for r in 0..=rings {
         let z = height * (r as f64 / rings as f64 - 0.5);

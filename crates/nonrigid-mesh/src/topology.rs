@@ -294,7 +294,10 @@ impl<'a> Topology<'a> {
             }
             // Orient the first edge as its face does.
             let f = self.edge_faces(e0 as usize)[0] as usize;
-            let k = self.face_edges[f].iter().position(|&e| e == e0).unwrap_or(0);
+            let k = self.face_edges[f]
+                .iter()
+                .position(|&e| e == e0)
+                .unwrap_or(0);
             let t = self.mesh.triangles[f];
             let (start, mut cur) = (t[k], t[(k + 1) % 3]);
             used[e0 as usize] = true;

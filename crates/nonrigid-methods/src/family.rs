@@ -59,6 +59,9 @@ pub trait Progress: Sync {
     fn tick(&self);
     /// The current stage is finished.
     fn finish_stage(&self);
+    /// A per-mesh cache lookup made through [`Context::cached`] hit (`true`) or missed.
+    /// Defaults to ignoring it, so existing implementations need not change.
+    fn cache_event(&self, _hit: bool) {}
 }
 
 /// Progress that shows and records nothing (tests, library use).
@@ -92,6 +95,24 @@ impl<'a> Context<'a> {
             progress: &NoProgress,
             reference: None,
         }
+    }
+
+    /// The cached value of `key` in namespace `kind`, or `compute()` stored under it; reports the
+    /// hit or miss to [`Progress::cache_event`] so the runner can show how much was reused.
+    /// A value is stored as soon as it is computed, so a killed run resumes from there.
+    pub fn cached<T, F>(&self, kind: &str, key: &str, compute: F) -> Result<T, MethodError>
+    where
+        T: serde::Serialize + serde::de::DeserializeOwned,
+        F: FnOnce() -> Result<T, MethodError>,
+    {
+        if let Some(v) = self.cache.get(kind, key) {
+            self.progress.cache_event(true);
+            return Ok(v);
+        }
+        self.progress.cache_event(false);
+        let v = compute()?;
+        self.cache.put(kind, key, &v)?;
+        Ok(v)
     }
 
     /// Maps `f` over the shapes in parallel inside a progress stage, stopping at the first error.

@@ -1,10 +1,282 @@
-//! SNU_1 and SNU_2 (Choi; paper 5.1; Smeets et al. 2009): geodesic distance distributions.
+//! SNU_1 and SNU_2 (Choi; SHREC'15 paper, section 5.1): the distribution of geodesic distances
+//! between surface samples, after Smeets, Fabry, Hermans, Vandermeulen and Suetens, "Isometric
+//! deformation modelling for object recognition" (CAIP 2009), whose geodesic distance matrix
+//! (GDM) this run summarises by a histogram.
 //!
-//! Not yet implemented.
+//! Per mesh (paper 5.1, with the readings of `shared/methods/cards.md` card 9):
+//! 1. `n = 1600` samples by farthest-point sampling of the vertices (all vertices when the mesh
+//!    has fewer), seeded;
+//! 2. all pairwise geodesic distances between them by fast marching on the mesh
+//!    ([`nonrigid_mesh::geodesic`]; graph Dijkstra overestimates by up to ~10% on irregular
+//!    meshes), symmetrised as `(D + D^T) / 2`;
+//! 3. the `n (n - 1) / 2` values `D_ij`, `i < j`, in a 200-bin histogram over `[0, max D]`,
+//!    divided by the number of values so that it sums to 1. Normalising by the maximum makes the
+//!    descriptor scale invariant.
+//!
+//! SNU_1 compares histograms by the Euclidean distance, SNU_2 by the correlation distance
+//! `1 - Pearson r` (MATLAB `pdist(..., 'correlation')`), both from [`nonrigid_encode::distance`].
+//!
+//! Deviation: distances that are not finite (samples on different connected components, or an
+//! unreferenced vertex) are left out of the histogram and counted in the run's notes, since no
+//! geodesic joins them; the SHREC'15 meshes are single components, so this never happens there.
+//! The fixed-range histogram is written here because the binning is part of the method's
+//! definition (values at the maximum fall in the last bin).
 
-use crate::Family;
+use crate::family::{Context, Family, MethodError, RunResult, ShapeSet};
+use nonrigid_encode::distance::Distance;
+use nonrigid_mesh::TriMesh;
+use std::sync::Arc;
 
-/// The family, once implemented.
+/// The runs this family produces.
+pub const RUNS: [&str; 2] = ["SNU_1", "SNU_2"];
+
+/// Parameters of the SNU descriptor.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SnuParams {
+    /// Farthest-point samples per mesh (all vertices when a mesh has fewer).
+    pub samples: usize,
+    /// Histogram bins over `[0, max distance]`.
+    pub bins: usize,
+}
+
+impl Default for SnuParams {
+    fn default() -> Self {
+        SnuParams {
+            samples: 1600,
+            bins: 200,
+        }
+    }
+}
+
+/// A per-mesh SNU descriptor and how many sample pairs had no finite geodesic.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct SnuDescriptor {
+    /// The normalised histogram (sums to 1 unless no pair was finite).
+    pub histogram: Vec<f32>,
+    /// Sample pairs left out because their distance was not finite.
+    pub unreachable_pairs: u64,
+}
+
+/// Counts `values` in `bins` equal bins over `[lo, hi]` (the last bin closed), skipping values
+/// that are not finite or fall outside; returns the counts.
+pub fn range_histogram(values: impl IntoIterator<Item = f64>, lo: f64, hi: f64, bins: usize) -> Vec<u64> {
+    let mut h = vec![0u64; bins];
+    if bins == 0 || !(hi > lo) {
+        // A zero-width range: every in-range value goes into the first bin.
+        for v in values {
+            if v.is_finite() && bins > 0 && v >= lo && v <= hi {
+                h[0] += 1;
+            }
+        }
+        return h;
+    }
+    let scale = bins as f64 / (hi - lo);
+    for v in values {
+        if !v.is_finite() || v < lo || v > hi {
+            continue;
+        }
+        let b = (((v - lo) * scale) as usize).min(bins - 1);
+        h[b] += 1;
+    }
+    h
+}
+
+/// The SNU descriptor of one mesh: FPS samples, fast-marching GDM, normalised histogram.
+pub fn snu_descriptor(
+    mesh: &TriMesh,
+    params: &SnuParams,
+    seed: u64,
+) -> Result<SnuDescriptor, MethodError> {
+    let samples = nonrigid_mesh::sample::farthest_point_sampling(mesh, params.samples, seed);
+    let n = samples.len();
+    if n < 2 {
+        return Err(MethodError::Failed(format!(
+            "SNU needs at least 2 samples, the mesh gives {n}"
+        )));
+    }
+    let d = nonrigid_mesh::geodesic::geodesic_matrix(mesh, &samples);
+    Ok(histogram_of_gdm(&d, n, params.bins))
+}
+
+/// The normalised histogram of the upper triangle of the symmetrised `n x n` row-major GDM `d`.
+pub fn histogram_of_gdm(d: &[f64], n: usize, bins: usize) -> SnuDescriptor {
+    let pair = |i: usize, j: usize| 0.5 * (d[i * n + j] + d[j * n + i]);
+    let upper = || (0..n).flat_map(move |i| (i + 1..n).map(move |j| (i, j)));
+    let max = upper()
+        .map(|(i, j)| pair(i, j))
+        .filter(|v| v.is_finite())
+        .fold(0.0f64, f64::max);
+    let total = (n * n.saturating_sub(1) / 2) as u64;
+    let counts = range_histogram(upper().map(|(i, j)| pair(i, j)), 0.0, max, bins);
+    let finite: u64 = counts.iter().sum();
+    let histogram = counts
+        .iter()
+        .map(|&c| if finite > 0 { (c as f64 / finite as f64) as f32 } else { 0.0 })
+        .collect();
+    SnuDescriptor {
+        histogram,
+        unreachable_pairs: total - finite,
+    }
+}
+
+/// SNU_1 and SNU_2, computed from one histogram per mesh.
+#[derive(Debug, Clone, Default)]
+pub struct Snu {
+    /// The descriptor's parameters.
+    pub params: SnuParams,
+}
+
+impl Family for Snu {
+    fn id(&self) -> &'static str {
+        "snu"
+    }
+
+    fn runs(&self) -> &'static [&'static str] {
+        &RUNS
+    }
+
+    fn params(&self) -> String {
+        format!(
+            "{} farthest-point samples (all vertices if fewer), fast-marching geodesics, \
+             {}-bin histogram over [0, max], sum 1; SNU_1 L2, SNU_2 1 - Pearson r",
+            self.params.samples, self.params.bins
+        )
+    }
+
+    fn compute(
+        &self,
+        shapes: &ShapeSet,
+        wanted: &[&str],
+        ctx: &Context,
+    ) -> Result<Vec<RunResult>, MethodError> {
+        let p = self.params;
+        let descs = ctx.per_shape("geodesic histograms", shapes, |i, mesh, hash| {
+            let key = format!(
+                "snu-v1;mesh={hash};samples={};bins={};seed={}",
+                p.samples, p.bins, ctx.seed
+            );
+            ctx.cached("snu", &key, || snu_descriptor(mesh, &p, ctx.seed))
+                .map_err(|e| match e {
+                    MethodError::Failed(reason) => MethodError::BadMesh { index: i, reason },
+                    other => other,
+                })
+        })?;
+        let unreachable: Vec<usize> = descs
+            .iter()
+            .enumerate()
+            .filter(|(_, d)| d.unreachable_pairs > 0)
+            .map(|(i, _)| i)
+            .collect();
+        let mut notes = Vec::new();
+        if !unreachable.is_empty() {
+            notes.push(format!(
+                "{} mesh(es) have sample pairs with no finite geodesic (several components), \
+                 left out of their histograms: rows {:?}",
+                unreachable.len(),
+                unreachable
+            ));
+        }
+        let hists: Vec<Vec<f32>> = descs.into_iter().map(|d| d.histogram).collect();
+        let mut out = Vec::new();
+        for name in wanted {
+            let dist = match *name {
+                "SNU_1" => Distance::L2,
+                "SNU_2" => Distance::Correlation,
+                other => {
+                    return Err(MethodError::Failed(format!(
+                        "family snu does not make run {other}"
+                    )))
+                }
+            };
+            out.push(RunResult {
+                name: name.to_string(),
+                descriptors: hists.clone(),
+                dissimilarity: Arc::new(move |a, b| dist.eval(a, b)),
+                notes: notes.clone(),
+            });
+        }
+        Ok(out)
+    }
+}
+
+/// The SNU family.
 pub fn family() -> Option<Box<dyn Family>> {
-    None
+    Some(Box::new(Snu::default()))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nonrigid_mesh::cache::DiskCache;
+
+    fn moved(m: &TriMesh) -> TriMesh {
+        let (c, s) = (0.6f64, 0.8f64);
+        let mut r = m.clone();
+        for p in &mut r.positions {
+            let [x, y, z] = *p;
+            *p = [c * x - s * z + 2.0, y - 5.0, s * x + c * z + 1.0];
+        }
+        r
+    }
+
+    #[test]
+    fn hand_worked_gdm_histogram() {
+        // Three points with distances 1, 2, 4 (max 4) in 4 bins over [0, 4]: bins 1, 2, 3.
+        let d = [0.0, 1.0, 2.0, 1.0, 0.0, 4.0, 2.0, 4.0, 0.0];
+        let h = histogram_of_gdm(&d, 3, 4);
+        let third = 1.0f32 / 3.0;
+        assert_eq!(h.histogram, vec![0.0, third, third, third]);
+        assert_eq!(h.unreachable_pairs, 0);
+        // An unreachable pair is left out and counted.
+        let d = [0.0, 1.0, f64::INFINITY, 1.0, 0.0, 2.0, f64::INFINITY, 2.0, 0.0];
+        let h = histogram_of_gdm(&d, 3, 2);
+        assert_eq!(h.histogram, vec![0.0, 1.0]);
+        assert_eq!(h.unreachable_pairs, 1);
+    }
+
+    #[test]
+    fn sums_to_one_and_rigid_invariant() {
+        let m = nonrigid_mesh::primitives::torus(1.0, 0.35, 20, 10);
+        let all = SnuParams {
+            samples: 1600, // > 200 vertices: every vertex, so the samples follow the motion
+            bins: 200,
+        };
+        let a = snu_descriptor(&m, &all, 3).unwrap();
+        let b = snu_descriptor(&moved(&m), &all, 3).unwrap();
+        let sum: f64 = a.histogram.iter().map(|&v| v as f64).sum();
+        assert!((sum - 1.0).abs() < 1e-5, "sum {sum}");
+        assert_eq!(a.histogram.len(), 200);
+        // Same geodesics up to rounding: at most a few pairs cross a bin edge.
+        assert!(Distance::L1.eval(&a.histogram, &b.histogram) < 1e-3);
+        // With farthest-point subsampling, near-ties in the Euclidean order may pick other
+        // (equally spread) samples after a rigid motion; the histograms stay much closer than
+        // those of another shape.
+        let fps = SnuParams {
+            samples: 120,
+            bins: 200,
+        };
+        let a = snu_descriptor(&m, &fps, 3).unwrap();
+        let b = snu_descriptor(&moved(&m), &fps, 3).unwrap();
+        let thin = nonrigid_mesh::primitives::torus(1.0, 0.12, 30, 8);
+        let c = snu_descriptor(&thin, &fps, 3).unwrap();
+        let same = Distance::L2.eval(&a.histogram, &b.histogram);
+        let other = Distance::L2.eval(&a.histogram, &c.histogram);
+        assert!(same < 0.25 * other, "moved {same} vs other shape {other}");
+    }
+
+    #[test]
+    fn small_mesh_uses_all_vertices_and_family_makes_both_runs() {
+        let m = nonrigid_mesh::primitives::icosphere(1); // 42 vertices < 1600
+        let d = snu_descriptor(&m, &SnuParams::default(), 0).unwrap();
+        assert_eq!(d.unreachable_pairs, 0);
+        let shapes = ShapeSet::new(vec![m.clone(), moved(&m)]);
+        let cache = DiskCache::disabled();
+        let ctx = Context::plain(&cache, 0);
+        let r = Snu::default().compute(&shapes, &RUNS, &ctx).unwrap();
+        assert_eq!(r.len(), 2);
+        let m1 = r[0].matrix();
+        let m2 = r[1].matrix();
+        assert!(m1[1] < 1e-3 && m2[1] < 1e-3, "{} {}", m1[1], m2[1]);
+        assert_eq!(m1[0], 0.0);
+    }
 }

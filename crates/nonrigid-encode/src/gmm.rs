@@ -1,0 +1,597 @@
+//! Diagonal-covariance Gaussian mixture fitted by EM (Dempster, Laird & Rubin 1977), the
+//! codebook of SV-LSF (card 1, step 5) and FVF (SHREC'15 eq. 15). linfa's GMM supports only full
+//! covariances, so this is hand-written.
+//!
+//! * Initialisation: k-means ([`crate::kmeans`]); weights, means and variances of its clusters.
+//! * Variance floor: `var_kj >= variance_floor * var_j(data)`. Clamping is the exact maximiser of
+//!   the M-step objective under that constraint, so EM stays monotone.
+//! * Posteriors by log-sum-exp. Fast path: the log-densities of all components are a single f32
+//!   faer product `[x^2, x] * [-1/(2 var), mu/var]^T` on data centred by the training mean; every
+//!   component within `LOG_MARGIN` (plus a rigorous f32 rounding bound) of the best is then
+//!   re-scored exactly in f64. Components further below carry relative posterior `< e^-40` and are
+//!   dropped, so posteriors are stored sparsely ([`Posteriors`]); in 64-D they are nearly hard.
+//! * Convergence on the mean per-point log-likelihood.
+//!
+//! Determinism: fixed row blocks, block-ordered reductions, seeded k-means.
+
+use crate::error::{EncodeError, Result};
+use crate::features::{check_fit_input, Features};
+use crate::kmeans::{nearest, KMeans, KMeansParams};
+use crate::linalg::{matmul_abt, BLOCK};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use rand_distr::{Distribution, StandardNormal};
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+/// Components whose log-density is this far below the best one get posterior zero.
+pub const LOG_MARGIN: f64 = 40.0;
+
+/// Parameters of [`Gmm::fit`].
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct GmmParams {
+    /// Number of components.
+    pub k: usize,
+    /// Maximum EM iterations.
+    pub max_iter: usize,
+    /// Stop when the mean per-point log-likelihood improves by less than this.
+    pub tol: f64,
+    /// Variance floor, relative to each column's variance over the training data.
+    pub variance_floor: f64,
+    /// Lloyd iterations of the k-means initialisation.
+    pub kmeans_iterations: usize,
+    /// Seed of the k-means initialisation.
+    pub seed: u64,
+}
+
+impl Default for GmmParams {
+    fn default() -> Self {
+        Self {
+            k: 8,
+            max_iter: 100,
+            tol: 1e-6,
+            variance_floor: 1e-3,
+            kmeans_iterations: 10,
+            seed: 0,
+        }
+    }
+}
+
+/// A fitted diagonal-covariance mixture.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Gmm {
+    /// Dimension of the data.
+    pub dim: usize,
+    /// Mixing weights `w_k`, summing to 1.
+    pub weights: Vec<f64>,
+    /// Means, row-major `k x dim`.
+    pub means: Vec<f64>,
+    /// Diagonal variances `sigma_kj^2`, row-major `k x dim`.
+    pub variances: Vec<f64>,
+    /// Mean per-point log-likelihood of the training data before each M-step and after the last.
+    pub log_likelihood: Vec<f64>,
+    /// Training mean, the origin of the fast f32 pass (keeps its rounding bound small).
+    pub centre: Vec<f64>,
+}
+
+/// Sparse per-point posteriors `gamma_ik` (CSR: point i owns `offsets[i]..offsets[i+1]`).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Posteriors {
+    /// Row starts, `n + 1` entries.
+    pub offsets: Vec<usize>,
+    /// Component of each stored entry.
+    pub components: Vec<u32>,
+    /// Posterior of each stored entry; a row sums to 1.
+    pub weights: Vec<f64>,
+    /// `ln p(x_i)` per point.
+    pub log_density: Vec<f64>,
+}
+
+impl Posteriors {
+    /// Number of points.
+    pub fn len(&self) -> usize {
+        self.offsets.len() - 1
+    }
+
+    /// True when there are no points.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// Components and posteriors of point `i`.
+    pub fn row(&self, i: usize) -> (&[u32], &[f64]) {
+        let r = self.offsets[i]..self.offsets[i + 1];
+        (&self.components[r.clone()], &self.weights[r])
+    }
+
+    /// Dense row-major `n x k` posterior matrix.
+    pub fn to_dense(&self, k: usize) -> Vec<f64> {
+        let mut out = vec![0.0; self.len() * k];
+        for i in 0..self.len() {
+            let (c, w) = self.row(i);
+            for (&cj, &wj) in c.iter().zip(w) {
+                out[i * k + cj as usize] = wj;
+            }
+        }
+        out
+    }
+
+    /// Soft counts `sum_i gamma_ik` per component.
+    pub fn soft_counts(&self, k: usize) -> Vec<f64> {
+        let mut s = vec![0.0; k];
+        for (&c, &w) in self.components.iter().zip(&self.weights) {
+            s[c as usize] += w;
+        }
+        s
+    }
+}
+
+/// Per-model constants of the E-step, derived from the parameters (not serialised).
+struct Prepared {
+    /// Row-major `k x 2d`: `[-1/(2 var), (mu - centre)/var]` in f32.
+    w: Vec<f32>,
+    /// f32 constant of the centred expansion per component (`-inf` for a dead component).
+    c32: Vec<f32>,
+    /// Exact constant `ln w_k - 1/2 sum ln(2 pi var)` per component.
+    c0: Vec<f64>,
+    /// `1 / var` row-major `k x d`.
+    inv_var: Vec<f64>,
+    /// Row-major `k x 2d`: `[1/(2 var), |mu - centre|/var]`, magnitudes for the rounding bound.
+    wabs: Vec<f32>,
+    /// `|c32|` per component (0 for a dead one).
+    cabs: Vec<f32>,
+}
+
+impl Gmm {
+    /// Number of components.
+    pub fn k(&self) -> usize {
+        self.weights.len()
+    }
+
+    /// Mean of component `k`.
+    pub fn mean(&self, k: usize) -> &[f64] {
+        &self.means[k * self.dim..(k + 1) * self.dim]
+    }
+
+    /// Variances of component `k`.
+    pub fn variance(&self, k: usize) -> &[f64] {
+        &self.variances[k * self.dim..(k + 1) * self.dim]
+    }
+
+    /// Fit by EM from a k-means initialisation.
+    pub fn fit(x: &Features, p: &GmmParams) -> Result<Gmm> {
+        if p.k == 0 {
+            return Err(crate::error::invalid("k", "must be positive"));
+        }
+        if !(p.variance_floor > 0.0) {
+            return Err(crate::error::invalid("variance_floor", "must be > 0"));
+        }
+        check_fit_input(x, "GMM training data", p.k.max(2))?;
+        let d = x.dim;
+        let n = x.rows();
+        let centre = x.mean();
+        let mut colvar = vec![0.0f64; d];
+        for r in x.iter_rows() {
+            for ((v, &a), &m) in colvar.iter_mut().zip(r).zip(&centre) {
+                *v += (a as f64 - m) * (a as f64 - m);
+            }
+        }
+        // A constant column gets an absolute floor so that variances stay positive.
+        let floor: Vec<f64> = colvar
+            .iter()
+            .map(|v| (p.variance_floor * v / n as f64).max(1e-12))
+            .collect();
+        let km = KMeans::fit(
+            x,
+            &KMeansParams {
+                k: p.k,
+                iterations: p.kmeans_iterations,
+                restarts: 1,
+                seed: p.seed,
+                tolerance: 0.0,
+            },
+        )?;
+        let (labels, _) = nearest(x, &km.centroids);
+        // Hard posteriors of the k-means partition give the initial M-step.
+        let post = Posteriors {
+            offsets: (0..=n).collect(),
+            components: labels,
+            weights: vec![1.0; n],
+            log_density: vec![0.0; n],
+        };
+        let mut g = Gmm {
+            dim: d,
+            weights: vec![1.0 / p.k as f64; p.k],
+            means: km.centroids.data.iter().map(|&v| v as f64).collect(),
+            variances: floor.iter().cycle().take(p.k * d).cloned().collect(),
+            log_likelihood: Vec::new(),
+            centre,
+        };
+        g.m_step(x, &post, &floor);
+        let mut prev = f64::NEG_INFINITY;
+        for it in 0..=p.max_iter {
+            let post = g.posteriors_unchecked(x);
+            let ll = post.log_density.iter().sum::<f64>() / n as f64;
+            g.log_likelihood.push(ll);
+            if it == p.max_iter || (it > 0 && ll - prev < p.tol) {
+                break;
+            }
+            prev = ll;
+            g.m_step(x, &post, &floor);
+        }
+        Ok(g)
+    }
+
+    /// Posteriors of every row of `x` (checked for width and finiteness).
+    pub fn posteriors(&self, x: &Features) -> Result<Posteriors> {
+        x.check_dim("GMM input", self.dim)?;
+        x.check_finite("GMM input")?;
+        Ok(self.posteriors_unchecked(x))
+    }
+
+    /// Mean per-point log-likelihood of `x`.
+    pub fn mean_log_likelihood(&self, x: &Features) -> Result<f64> {
+        let p = self.posteriors(x)?;
+        Ok(p.log_density.iter().sum::<f64>() / x.rows().max(1) as f64)
+    }
+
+    /// Draw `n` points from the mixture (seeded).
+    pub fn sample(&self, n: usize, seed: u64) -> Features {
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let mut cum = Vec::with_capacity(self.k());
+        let mut s = 0.0;
+        for &w in &self.weights {
+            s += w;
+            cum.push(s);
+        }
+        let mut data = Vec::with_capacity(n * self.dim);
+        for _ in 0..n {
+            let u = rng.random::<f64>() * s;
+            let k = cum.partition_point(|&c| c <= u).min(self.k() - 1);
+            for (m, v) in self.mean(k).iter().zip(self.variance(k)) {
+                let z: f64 = StandardNormal.sample(&mut rng);
+                data.push((m + v.sqrt() * z) as f32);
+            }
+        }
+        Features {
+            data,
+            dim: self.dim,
+        }
+    }
+
+    fn prepare(&self) -> Prepared {
+        let d = self.dim;
+        let k = self.k();
+        let mut w = vec![0.0f32; k * 2 * d];
+        let mut c32 = vec![0.0f32; k];
+        let mut c0 = vec![0.0f64; k];
+        let mut inv_var = vec![0.0f64; k * d];
+        let mut wabs = vec![0.0f32; k * 2 * d];
+        let mut cabs = vec![0.0f32; k];
+        let ln2pi = (2.0 * std::f64::consts::PI).ln();
+        for j in 0..k {
+            let lw = self.weights[j].ln();
+            let mut cst = lw;
+            let mut quad = 0.0;
+            for t in 0..d {
+                let var = self.variances[j * d + t];
+                let iv = 1.0 / var;
+                let mc = self.means[j * d + t] - self.centre[t];
+                inv_var[j * d + t] = iv;
+                cst -= 0.5 * (ln2pi + var.ln());
+                quad += mc * mc * iv;
+                w[j * 2 * d + t] = (-0.5 * iv) as f32;
+                w[j * 2 * d + d + t] = (mc * iv) as f32;
+                wabs[j * 2 * d + t] = (0.5 * iv) as f32;
+                wabs[j * 2 * d + d + t] = (mc * iv).abs() as f32;
+            }
+            c0[j] = cst;
+            let c = cst - 0.5 * quad;
+            c32[j] = c as f32;
+            if c.is_finite() {
+                cabs[j] = c.abs() as f32;
+            } else {
+                c32[j] = f32::NEG_INFINITY;
+            }
+        }
+        Prepared {
+            w,
+            c32,
+            c0,
+            inv_var,
+            wabs,
+            cabs,
+        }
+    }
+
+    fn posteriors_unchecked(&self, x: &Features) -> Posteriors {
+        let pr = self.prepare();
+        let d = self.dim;
+        let k = self.k();
+        let n = x.rows();
+        let centre32: Vec<f32> = self.centre.iter().map(|&v| v as f32).collect();
+        let unit = 4.0 * (2.0 * d as f32 + 3.0) * f32::EPSILON;
+        let blocks: Vec<(Vec<usize>, Vec<u32>, Vec<f64>, Vec<f64>)> = (0..n.div_ceil(BLOCK))
+            .into_par_iter()
+            .map(|b| {
+                let lo = b * BLOCK;
+                let m = (lo + BLOCK).min(n) - lo;
+                let mut z = vec![0.0f32; m * 2 * d];
+                let mut zabs = vec![0.0f32; m * 2 * d];
+                for r in 0..m {
+                    let xr = x.row(lo + r);
+                    let zr = &mut z[r * 2 * d..(r + 1) * 2 * d];
+                    let za = &mut zabs[r * 2 * d..(r + 1) * 2 * d];
+                    for t in 0..d {
+                        let xc = xr[t] - centre32[t];
+                        zr[t] = xc * xc;
+                        zr[d + t] = xc;
+                        za[t] = xc * xc;
+                        za[d + t] = xc.abs();
+                    }
+                }
+                let mut s = vec![0.0f32; m * k];
+                matmul_abt(&z, m, 2 * d, &pr.w, k, &mut s);
+                // Per-entry rounding bound: unit * (|z| . |w| + |c|), one more product.
+                let mut e = vec![0.0f32; m * k];
+                matmul_abt(&zabs, m, 2 * d, &pr.wabs, k, &mut e);
+                let mut counts = Vec::with_capacity(m);
+                let mut comps = Vec::new();
+                let mut ws = Vec::new();
+                let mut ld = Vec::with_capacity(m);
+                let mut cand: Vec<(u32, f64)> = Vec::new();
+                for r in 0..m {
+                    let sr = &mut s[r * k..(r + 1) * k];
+                    let er = &mut e[r * k..(r + 1) * k];
+                    // Lower bound of the true best log-density.
+                    let mut lower = f32::NEG_INFINITY;
+                    for ((v, eb), (&c, &ca)) in sr
+                        .iter_mut()
+                        .zip(er.iter_mut())
+                        .zip(pr.c32.iter().zip(&pr.cabs))
+                    {
+                        *v += c;
+                        *eb = unit * (*eb + ca) + f32::MIN_POSITIVE;
+                        if *v - *eb > lower {
+                            lower = *v - *eb;
+                        }
+                    }
+                    let thr = lower as f64 - LOG_MARGIN;
+                    let xr = x.row(lo + r);
+                    cand.clear();
+                    for (j, (&v, &eb)) in sr.iter().zip(er.iter()).enumerate() {
+                        if (v + eb) as f64 >= thr && pr.c32[j] > f32::NEG_INFINITY {
+                            let iv = &pr.inv_var[j * d..(j + 1) * d];
+                            let mu = &self.means[j * d..(j + 1) * d];
+                            let mut q = 0.0f64;
+                            for t in 0..d {
+                                let dx = xr[t] as f64 - mu[t];
+                                q += dx * dx * iv[t];
+                            }
+                            cand.push((j as u32, pr.c0[j] - 0.5 * q));
+                        }
+                    }
+                    let mx = cand.iter().map(|c| c.1).fold(f64::NEG_INFINITY, f64::max);
+                    let sum: f64 = cand.iter().map(|c| (c.1 - mx).exp()).sum();
+                    let lse = mx + sum.ln();
+                    let mut cnt = 0;
+                    for &(j, lp) in &cand {
+                        if lp >= mx - LOG_MARGIN {
+                            comps.push(j);
+                            ws.push((lp - lse).exp());
+                            cnt += 1;
+                        }
+                    }
+                    counts.push(cnt);
+                    ld.push(lse);
+                }
+                (counts, comps, ws, ld)
+            })
+            .collect();
+        let mut offsets = Vec::with_capacity(n + 1);
+        offsets.push(0);
+        let mut components = Vec::new();
+        let mut weights = Vec::new();
+        let mut log_density = Vec::with_capacity(n);
+        for (counts, c, w, l) in blocks {
+            for cnt in counts {
+                offsets.push(offsets.last().unwrap() + cnt);
+            }
+            components.extend(c);
+            weights.extend(w);
+            log_density.extend(l);
+        }
+        Posteriors {
+            offsets,
+            components,
+            weights,
+            log_density,
+        }
+    }
+
+    /// M-step from sufficient statistics accumulated in f64 about the training centre.
+    fn m_step(&mut self, x: &Features, post: &Posteriors, floor: &[f64]) {
+        let d = self.dim;
+        let k = self.k();
+        let n = x.rows();
+        let stride = 1 + 2 * d;
+        const SUPER: usize = 16 * BLOCK;
+        let partials: Vec<Vec<f64>> = (0..n.div_ceil(SUPER))
+            .into_par_iter()
+            .map(|b| {
+                let mut acc = vec![0.0f64; k * stride];
+                let mut xc = vec![0.0f64; d];
+                for i in b * SUPER..((b + 1) * SUPER).min(n) {
+                    for ((o, &v), &c) in xc.iter_mut().zip(x.row(i)).zip(&self.centre) {
+                        *o = v as f64 - c;
+                    }
+                    let (cs, ws) = post.row(i);
+                    for (&c, &g) in cs.iter().zip(ws) {
+                        let a = &mut acc[c as usize * stride..(c as usize + 1) * stride];
+                        a[0] += g;
+                        for t in 0..d {
+                            let gx = g * xc[t];
+                            a[1 + t] += gx;
+                            a[1 + d + t] += gx * xc[t];
+                        }
+                    }
+                }
+                acc
+            })
+            .collect();
+        let mut acc = vec![0.0f64; k * stride];
+        for p in partials {
+            acc.iter_mut().zip(p).for_each(|(a, b)| *a += b);
+        }
+        for j in 0..k {
+            let a = &acc[j * stride..(j + 1) * stride];
+            let s0 = a[0];
+            self.weights[j] = s0 / n as f64;
+            if s0 <= 0.0 {
+                // A dead component keeps its parameters; weight 0 removes it from the E-step.
+                continue;
+            }
+            for t in 0..d {
+                let m = a[1 + t] / s0;
+                let v = (a[1 + d + t] / s0 - m * m).max(floor[t]);
+                self.means[j * d + t] = m + self.centre[t];
+                self.variances[j * d + t] = v;
+            }
+        }
+    }
+}
+
+/// Validate an encoder input against a fitted mixture.
+pub(crate) fn check_encode_input(g: &Gmm, x: &Features, what: &'static str) -> Result<()> {
+    x.check_dim(what, g.dim)?;
+    x.check_finite(what)?;
+    if x.rows() == 0 {
+        return Err(EncodeError::TooFewRows {
+            what,
+            needed: 1,
+            got: 0,
+        });
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn known() -> Gmm {
+        Gmm {
+            dim: 2,
+            weights: vec![0.5, 0.3, 0.2],
+            means: vec![0.0, 0.0, 6.0, 1.0, -3.0, 7.0],
+            variances: vec![1.0, 0.25, 0.5, 2.0, 0.1, 0.1],
+            log_likelihood: vec![],
+            centre: vec![0.0, 0.0],
+        }
+    }
+
+    #[test]
+    fn recovers_known_mixture() {
+        let truth = known();
+        let x = truth.sample(20_000, 3);
+        let g = Gmm::fit(
+            &x,
+            &GmmParams {
+                k: 3,
+                seed: 1,
+                ..Default::default()
+            },
+        )
+        .unwrap();
+        for k in 0..3 {
+            // Match each true component to the nearest fitted mean.
+            let j = (0..3)
+                .min_by(|&a, &b| {
+                    let da: f64 = (0..2)
+                        .map(|t| (g.mean(a)[t] - truth.mean(k)[t]).powi(2))
+                        .sum();
+                    let db: f64 = (0..2)
+                        .map(|t| (g.mean(b)[t] - truth.mean(k)[t]).powi(2))
+                        .sum();
+                    da.total_cmp(&db)
+                })
+                .unwrap();
+            assert!((g.weights[j] - truth.weights[k]).abs() < 0.02);
+            for t in 0..2 {
+                assert!((g.mean(j)[t] - truth.mean(k)[t]).abs() < 0.05);
+                let rel = g.variance(j)[t] / truth.variance(k)[t];
+                assert!((rel - 1.0).abs() < 0.08, "var ratio {rel}");
+            }
+        }
+    }
+
+    #[test]
+    fn log_likelihood_never_decreases() {
+        // Overlapping components so that EM takes many small steps.
+        let mut truth = known();
+        truth.means = vec![0.0, 0.0, 1.5, 0.5, -1.0, 1.5];
+        let x = truth.sample(3000, 5);
+        let g = Gmm::fit(
+            &x,
+            &GmmParams {
+                k: 4,
+                max_iter: 60,
+                tol: 0.0,
+                kmeans_iterations: 2,
+                seed: 2,
+                ..Default::default()
+            },
+        )
+        .unwrap();
+        assert_eq!(g.log_likelihood.len(), 61);
+        for w in g.log_likelihood.windows(2) {
+            assert!(w[1] >= w[0] - 1e-12 * w[0].abs(), "{} -> {}", w[0], w[1]);
+        }
+        assert!(g.log_likelihood[60] > g.log_likelihood[0]);
+    }
+
+    #[test]
+    fn posteriors_match_direct_formula() {
+        let g = known();
+        let x = Features::new(vec![0.5, 0.2, 3.0, 0.5, -2.0, 5.0, 40.0, -3.0], 2).unwrap();
+        let post = g.posteriors(&x).unwrap();
+        for i in 0..x.rows() {
+            let lp: Vec<f64> = (0..3)
+                .map(|k| {
+                    let mut s = g.weights[k].ln();
+                    for t in 0..2 {
+                        let v = g.variance(k)[t];
+                        let dx = x.row(i)[t] as f64 - g.mean(k)[t];
+                        s -= 0.5 * ((2.0 * std::f64::consts::PI * v).ln() + dx * dx / v);
+                    }
+                    s
+                })
+                .collect();
+            let mx = lp.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
+            let lse = mx + lp.iter().map(|l| (l - mx).exp()).sum::<f64>().ln();
+            assert!((post.log_density[i] - lse).abs() < 1e-9 * lse.abs().max(1.0));
+            let dense = post.to_dense(3);
+            for k in 0..3 {
+                let want = (lp[k] - lse).exp();
+                assert!((dense[i * 3 + k] - want).abs() < 1e-12, "{i} {k}");
+            }
+        }
+    }
+
+    #[test]
+    fn serde_round_trip_and_dim_error() {
+        let g = known();
+        let bytes = bincode::serialize(&g).unwrap();
+        let h: Gmm = bincode::deserialize(&bytes).unwrap();
+        assert_eq!(g, h);
+        let x = Features::new(vec![1.0, 2.0, 3.0], 3).unwrap();
+        assert!(matches!(
+            g.posteriors(&x),
+            Err(EncodeError::DimMismatch {
+                expected: 2,
+                found: 3,
+                ..
+            })
+        ));
+    }
+}

@@ -1,0 +1,588 @@
+//! k-means codebooks: k-means++ seeding (Arthur & Vassilvitskii 2007), Lloyd iterations (Lloyd
+//! 1982) with empty-cluster repair and restarts, and the mini-batch variant (Sculley 2010,
+//! "Web-scale k-means clustering", Alg. 1) for more than 10^6 points.
+//!
+//! Hand-written rather than linfa-clustering: linfa pulls in ndarray and its own BLAS stack, and
+//! its assignment step computes every point-centre distance directly, which misses the speed target
+//! (K = 1000, 250,000 x 64, 20 iterations in < 30 s on 2 cores). Here the assignment uses
+//! `||x - c||^2 = ||x||^2 - 2 x.c + ||c||^2` with the cross term as a blocked f32 faer matrix
+//! product; the few centres whose approximate distance lies within a rigorous f32 rounding bound of
+//! the minimum are then re-scored exactly in f64, so labels and inertia are those of an exact f64
+//! computation. k-means++ prunes distance updates with the triangle inequality: a new centre c
+//! cannot be closer to x than x's current centre a when `||c - a||^2 >= 4 D(x)` (Elkan 2003,
+//! lemma 1), so most points are skipped without being read.
+//!
+//! Determinism: rows are processed in fixed blocks, reductions run in block order, and every random
+//! draw comes from a ChaCha8 stream seeded by [`KMeansParams::seed`]; results do not depend on the
+//! number of threads.
+
+use crate::error::{EncodeError, Result};
+use crate::features::{check_fit_input, Features};
+use crate::linalg::{matmul_abt, sq_dist_f64, sq_norm_f32, BLOCK};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+/// Parameters of [`KMeans::fit`].
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct KMeansParams {
+    /// Number of clusters.
+    pub k: usize,
+    /// Maximum Lloyd iterations per restart.
+    pub iterations: usize,
+    /// Independent k-means++ restarts; the lowest inertia wins.
+    pub restarts: usize,
+    /// Seed of the random stream.
+    pub seed: u64,
+    /// Stop when the summed squared centre shift is at most `tolerance` times the mean per-column
+    /// variance of the data (scikit-learn's convention); 0 stops only when labels stop changing.
+    pub tolerance: f64,
+}
+
+impl Default for KMeansParams {
+    fn default() -> Self {
+        Self {
+            k: 8,
+            iterations: 100,
+            restarts: 1,
+            seed: 0,
+            tolerance: 1e-4,
+        }
+    }
+}
+
+/// A fitted k-means codebook.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct KMeans {
+    /// The `k x dim` centres.
+    pub centroids: Features,
+    /// Sum of squared distances of the training points to their centres.
+    pub inertia: f64,
+    /// Lloyd iterations run by the winning restart.
+    pub iterations_run: usize,
+}
+
+impl KMeans {
+    /// Fit by k-means++ seeding and Lloyd iterations, keeping the best of `restarts` runs.
+    pub fn fit(x: &Features, p: &KMeansParams) -> Result<KMeans> {
+        if p.k == 0 {
+            return Err(crate::error::invalid("k", "must be positive"));
+        }
+        if p.restarts == 0 {
+            return Err(crate::error::invalid("restarts", "must be positive"));
+        }
+        if !(p.tolerance >= 0.0) {
+            return Err(crate::error::invalid("tolerance", "must be >= 0"));
+        }
+        check_fit_input(x, "k-means training data", p.k)?;
+        let tol_abs = p.tolerance * mean_column_variance(x);
+        let mut best: Option<KMeans> = None;
+        for r in 0..p.restarts {
+            let mut rng = restart_rng(p.seed, r as u64);
+            let init = plus_plus(x, p.k, &mut rng);
+            let run = lloyd(x, init, p.iterations, tol_abs);
+            if best.as_ref().is_none_or(|b| run.inertia < b.inertia) {
+                best = Some(run);
+            }
+        }
+        Ok(best.expect("restarts >= 1"))
+    }
+
+    /// Fit by mini-batch k-means (Sculley 2010) for very large samples.
+    pub fn fit_minibatch(x: &Features, p: &MiniBatchParams) -> Result<KMeans> {
+        minibatch(x, p)
+    }
+
+    /// Number of centres.
+    pub fn k(&self) -> usize {
+        self.centroids.rows()
+    }
+
+    /// Index of the nearest centre of every row of `x`.
+    pub fn assign(&self, x: &Features) -> Result<Vec<u32>> {
+        Ok(self.assign_with_distances(x)?.0)
+    }
+
+    /// Nearest centre and exact squared distance to it, for every row of `x`.
+    pub fn assign_with_distances(&self, x: &Features) -> Result<(Vec<u32>, Vec<f64>)> {
+        x.check_dim("k-means input", self.centroids.dim)?;
+        x.check_finite("k-means input")?;
+        Ok(nearest(x, &self.centroids))
+    }
+}
+
+/// Parameters of [`KMeans::fit_minibatch`].
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct MiniBatchParams {
+    /// Number of clusters.
+    pub k: usize,
+    /// Points per mini-batch (drawn uniformly with replacement).
+    pub batch_size: usize,
+    /// Number of mini-batches.
+    pub iterations: usize,
+    /// Rows drawn (without replacement) for the k-means++ seeding.
+    pub init_size: usize,
+    /// Seed of the random stream.
+    pub seed: u64,
+}
+
+impl Default for MiniBatchParams {
+    fn default() -> Self {
+        Self {
+            k: 8,
+            batch_size: 4096,
+            iterations: 200,
+            init_size: 30_000,
+            seed: 0,
+        }
+    }
+}
+
+fn restart_rng(seed: u64, restart: u64) -> ChaCha8Rng {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    rng.set_stream(restart);
+    rng
+}
+
+fn mean_column_variance(x: &Features) -> f64 {
+    let m = x.mean();
+    let mut v = 0.0;
+    for r in x.iter_rows() {
+        for (a, &b) in r.iter().zip(&m) {
+            let d = *a as f64 - b;
+            v += d * d;
+        }
+    }
+    v / (x.rows() as f64 * x.dim as f64)
+}
+
+/// Exact nearest centre (lowest index on ties) and squared distance of every row of `x`.
+///
+/// Blocked f32 product for the cross term, on coordinates shifted by the centres' mean to keep the
+/// norms (and so the rounding bound) small, then exact f64 re-scoring of the candidates.
+pub fn nearest(x: &Features, c: &Features) -> (Vec<u32>, Vec<f64>) {
+    let n = x.rows();
+    let d = x.dim;
+    let k = c.rows();
+    let shift: Vec<f32> = c.mean().iter().map(|&v| v as f32).collect();
+    let mut cs = c.data.clone();
+    for row in cs.chunks_exact_mut(d) {
+        row.iter_mut().zip(&shift).for_each(|(v, s)| *v -= s);
+    }
+    let cn: Vec<f32> = cs.chunks_exact(d).map(sq_norm_f32).collect();
+    let cmax = cn.iter().cloned().fold(0.0f32, f32::max);
+    // Rounding bound of a length-d f32 dot product plus the two norms, doubled for safety.
+    let unit = 4.0 * (d as f32 + 2.0) * f32::EPSILON;
+    let mut labels = vec![0u32; n];
+    let mut dists = vec![0.0f64; n];
+    labels
+        .par_chunks_mut(BLOCK)
+        .zip(dists.par_chunks_mut(BLOCK))
+        .enumerate()
+        .for_each(|(b, (lab, dis))| {
+            let start = b * BLOCK;
+            let m = lab.len();
+            let mut xs = x.data[start * d..(start + m) * d].to_vec();
+            for row in xs.chunks_exact_mut(d) {
+                row.iter_mut().zip(&shift).for_each(|(v, s)| *v -= s);
+            }
+            let mut scores = vec![0.0f32; m * k];
+            matmul_abt(&xs, m, d, &cs, k, &mut scores);
+            for r in 0..m {
+                let s = &scores[r * k..(r + 1) * k];
+                let xn = sq_norm_f32(&xs[r * d..(r + 1) * d]);
+                let mut amin = f32::INFINITY;
+                for (j, &sj) in s.iter().enumerate() {
+                    let a = cn[j] - 2.0 * sj;
+                    if a < amin {
+                        amin = a;
+                    }
+                }
+                let thr = amin + 2.0 * unit * (xn + cmax) + f32::MIN_POSITIVE;
+                let xr = x.row(start + r);
+                let mut best = (u32::MAX, f64::INFINITY);
+                for (j, &sj) in s.iter().enumerate() {
+                    if cn[j] - 2.0 * sj <= thr {
+                        let e = sq_dist_f64(xr, c.row(j));
+                        if e < best.1 {
+                            best = (j as u32, e);
+                        }
+                    }
+                }
+                if best.0 == u32::MAX {
+                    // Only reachable with overflowing f32 scores: fall back to a full exact scan.
+                    for j in 0..k {
+                        let e = sq_dist_f64(xr, c.row(j));
+                        if e < best.1 || best.0 == u32::MAX {
+                            best = (j as u32, e);
+                        }
+                    }
+                }
+                lab[r] = best.0;
+                dis[r] = best.1;
+            }
+        });
+    (labels, dists)
+}
+
+/// k-means++ seeding: `k` rows of `x` drawn with probability proportional to the squared distance
+/// to the nearest centre chosen so far. Requires `1 <= k <= x.rows()`.
+pub fn plus_plus(x: &Features, k: usize, rng: &mut ChaCha8Rng) -> Features {
+    let n = x.rows();
+    let d = x.dim;
+    let first = rng.random_range(0..n);
+    let mut centres: Vec<usize> = vec![first];
+    let mut dist: Vec<f64> = (0..n)
+        .map(|i| sq_dist_f64(x.row(i), x.row(first)))
+        .collect();
+    let mut owner = vec![0u32; n];
+    let nb = n.div_ceil(BLOCK);
+    let mut bsum: Vec<f64> = dist.chunks(BLOCK).map(|c| c.iter().sum()).collect();
+    let mut cc = Vec::with_capacity(k);
+    for j in 1..k {
+        let total: f64 = bsum.iter().sum();
+        let idx = if total > 0.0 {
+            let mut r = rng.random::<f64>() * total;
+            let mut b = 0;
+            while b + 1 < nb && r >= bsum[b] {
+                r -= bsum[b];
+                b += 1;
+            }
+            let lo = b * BLOCK;
+            let hi = (lo + BLOCK).min(n);
+            let mut pick = None;
+            for (i, &di) in dist.iter().enumerate().take(hi).skip(lo) {
+                if di > 0.0 {
+                    pick = Some(i);
+                    if r < di {
+                        break;
+                    }
+                    r -= di;
+                }
+            }
+            // A block with positive sum always has a positive entry; fall back to any point.
+            pick.unwrap_or(lo)
+        } else {
+            // Every point coincides with a centre: duplicates are repaired by Lloyd.
+            rng.random_range(0..n)
+        };
+        centres.push(idx);
+        let cnew = x.row(idx);
+        cc.clear();
+        cc.extend(centres[..j].iter().map(|&m| sq_dist_f64(cnew, x.row(m))));
+        let cc = &cc;
+        dist.par_chunks_mut(BLOCK)
+            .zip(owner.par_chunks_mut(BLOCK))
+            .zip(bsum.par_iter_mut())
+            .enumerate()
+            .for_each(|(b, ((dc, oc), bs))| {
+                let lo = b * BLOCK;
+                let mut changed = false;
+                for (t, (di, oi)) in dc.iter_mut().zip(oc.iter_mut()).enumerate() {
+                    if cc[*oi as usize] >= 4.0 * *di {
+                        continue;
+                    }
+                    let nd = sq_dist_f64(&x.data[(lo + t) * d..(lo + t + 1) * d], cnew);
+                    if nd < *di {
+                        *di = nd;
+                        *oi = j as u32;
+                        changed = true;
+                    }
+                }
+                if changed {
+                    *bs = dc.iter().sum();
+                }
+            });
+    }
+    x.select(&centres)
+}
+
+/// Lloyd iterations from `init`; a final assignment makes labels and inertia match the returned
+/// centres.
+fn lloyd(x: &Features, init: Features, iterations: usize, tol_abs: f64) -> KMeans {
+    let d = x.dim;
+    let k = init.rows();
+    let mut c = init;
+    let mut prev: Option<Vec<u32>> = None;
+    let mut run = 0;
+    for _ in 0..iterations {
+        let (labels, dists) = nearest(x, &c);
+        if prev.as_ref() == Some(&labels) {
+            break;
+        }
+        run += 1;
+        let newc = update_centroids(x, &labels, &dists, k);
+        let shift: f64 = (0..k).map(|j| sq_dist_f64(newc.row(j), c.row(j))).sum();
+        c = newc;
+        prev = Some(labels);
+        if shift <= tol_abs && tol_abs > 0.0 {
+            break;
+        }
+    }
+    let (_, dists) = nearest(x, &c);
+    let _ = d;
+    KMeans {
+        centroids: c,
+        inertia: dists.iter().sum(),
+        iterations_run: run,
+    }
+}
+
+/// Means of the assigned points in f64; an empty cluster takes the point farthest from its centre
+/// (the point leaves its old cluster, as in scikit-learn's relocation).
+fn update_centroids(x: &Features, labels: &[u32], dists: &[f64], k: usize) -> Features {
+    let d = x.dim;
+    let mut sums = vec![0.0f64; k * d];
+    let mut counts = vec![0usize; k];
+    for (r, &l) in x.iter_rows().zip(labels) {
+        let l = l as usize;
+        counts[l] += 1;
+        for (s, &v) in sums[l * d..(l + 1) * d].iter_mut().zip(r) {
+            *s += v as f64;
+        }
+    }
+    let empty: Vec<usize> = (0..k).filter(|&j| counts[j] == 0).collect();
+    if !empty.is_empty() {
+        let mut order: Vec<usize> = (0..x.rows()).collect();
+        // Farthest first; index order breaks ties so the repair is deterministic.
+        order.sort_by(|&a, &b| dists[b].total_cmp(&dists[a]).then(a.cmp(&b)));
+        let mut it = order.into_iter();
+        for &j in &empty {
+            // Take the farthest point whose cluster keeps at least one member.
+            for i in it.by_ref() {
+                let old = labels[i] as usize;
+                if counts[old] > 1 {
+                    counts[old] -= 1;
+                    for (s, &v) in sums[old * d..(old + 1) * d].iter_mut().zip(x.row(i)) {
+                        *s -= v as f64;
+                    }
+                    counts[j] = 1;
+                    for (s, &v) in sums[j * d..(j + 1) * d].iter_mut().zip(x.row(i)) {
+                        *s = v as f64;
+                    }
+                    break;
+                }
+            }
+        }
+    }
+    let mut out = Features::zeros(k, d);
+    for j in 0..k {
+        let n = counts[j].max(1) as f64;
+        for (o, s) in out.row_mut(j).iter_mut().zip(&sums[j * d..(j + 1) * d]) {
+            *o = (s / n) as f32;
+        }
+    }
+    out
+}
+
+fn minibatch(x: &Features, p: &MiniBatchParams) -> Result<KMeans> {
+    if p.k == 0 || p.batch_size == 0 {
+        return Err(crate::error::invalid("k, batch_size", "must be positive"));
+    }
+    check_fit_input(x, "mini-batch k-means training data", p.k)?;
+    let n = x.rows();
+    let d = x.dim;
+    let mut rng = ChaCha8Rng::seed_from_u64(p.seed);
+    let init_size = p.init_size.clamp(p.k, n);
+    let init_idx = rand::seq::index::sample(&mut rng, n, init_size).into_vec();
+    let sample = x.select(&init_idx);
+    let init = plus_plus(&sample, p.k, &mut rng);
+    let mut c: Vec<f64> = init.data.iter().map(|&v| v as f64).collect();
+    let mut cf = init;
+    let mut counts = vec![0u64; p.k];
+    for _ in 0..p.iterations {
+        let idx: Vec<usize> = (0..p.batch_size).map(|_| rng.random_range(0..n)).collect();
+        let batch = x.select(&idx);
+        let (labels, _) = nearest(&batch, &cf);
+        // Per-centre learning rate 1 / (points seen), applied point by point (Sculley, Alg. 1).
+        for (r, &l) in batch.iter_rows().zip(&labels) {
+            let l = l as usize;
+            counts[l] += 1;
+            let eta = 1.0 / counts[l] as f64;
+            for (cv, &v) in c[l * d..(l + 1) * d].iter_mut().zip(r) {
+                *cv += eta * (v as f64 - *cv);
+            }
+        }
+        for (o, &v) in cf.data.iter_mut().zip(&c) {
+            *o = v as f32;
+        }
+    }
+    let (_, dists) = nearest(x, &cf);
+    Ok(KMeans {
+        centroids: cf,
+        inertia: dists.iter().sum(),
+        iterations_run: p.iterations,
+    })
+}
+
+/// Draw `k` distinct rows of `x` uniformly as a random-word codebook (EDBCF's view-based stage).
+pub fn random_codebook(x: &Features, k: usize, seed: u64) -> Result<Features> {
+    if k == 0 {
+        return Err(crate::error::invalid("k", "must be positive"));
+    }
+    if x.rows() < k {
+        return Err(EncodeError::TooFewRows {
+            what: "random codebook",
+            needed: k,
+            got: x.rows(),
+        });
+    }
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let mut idx = rand::seq::index::sample(&mut rng, x.rows(), k).into_vec();
+    idx.sort_unstable();
+    Ok(x.select(&idx))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand_distr::{Distribution, Normal};
+
+    /// `k` tight blobs at distance ~10 apart in `d` dimensions, `m` points each.
+    pub(crate) fn blobs(k: usize, m: usize, d: usize, sd: f64, seed: u64) -> (Features, Features) {
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let mut centres = Features::zeros(k, d);
+        for j in 0..k {
+            for (t, v) in centres.row_mut(j).iter_mut().enumerate() {
+                *v = if t == j % d {
+                    10.0 * (1 + j / d) as f32
+                } else {
+                    0.0
+                };
+            }
+        }
+        let noise = Normal::new(0.0, sd).unwrap();
+        let mut data = Vec::with_capacity(k * m * d);
+        for i in 0..k * m {
+            for &c in centres.row(i % k) {
+                data.push(c + noise.sample(&mut rng) as f32);
+            }
+        }
+        (Features::new(data, d).unwrap(), centres)
+    }
+
+    #[test]
+    fn recovers_separated_clusters() {
+        let (x, truth) = blobs(5, 60, 3, 0.3, 1);
+        let p = KMeansParams {
+            k: 5,
+            restarts: 3,
+            seed: 7,
+            ..Default::default()
+        };
+        let km = KMeans::fit(&x, &p).unwrap();
+        // Every true centre has a fitted centre within 0.2 (the mean of 60 points of sd 0.3).
+        for t in truth.iter_rows() {
+            let best = km
+                .centroids
+                .iter_rows()
+                .map(|c| sq_dist_f64(c, t).sqrt())
+                .fold(f64::INFINITY, f64::min);
+            assert!(best < 0.2, "centre {t:?} missed by {best}");
+        }
+        // Points generated from the same blob share a label.
+        let labels = km.assign(&x).unwrap();
+        for i in 5..x.rows() {
+            assert_eq!(labels[i], labels[i % 5]);
+        }
+    }
+
+    #[test]
+    fn deterministic_per_seed() {
+        let (x, _) = blobs(4, 50, 4, 2.0, 3);
+        let p = KMeansParams {
+            k: 6,
+            seed: 11,
+            ..Default::default()
+        };
+        let a = KMeans::fit(&x, &p).unwrap();
+        let b = KMeans::fit(&x, &p).unwrap();
+        assert_eq!(
+            bincode::serialize(&a).unwrap(),
+            bincode::serialize(&b).unwrap()
+        );
+        let c = KMeans::fit(&x, &KMeansParams { seed: 12, ..p }).unwrap();
+        assert_ne!(a.centroids, c.centroids);
+    }
+
+    #[test]
+    fn nearest_matches_brute_force() {
+        let (x, _) = blobs(3, 40, 5, 3.0, 5);
+        let (c, _) = blobs(7, 1, 5, 4.0, 6);
+        let (lab, dis) = nearest(&x, &c);
+        for i in 0..x.rows() {
+            let (bj, bd) = (0..c.rows())
+                .map(|j| (j, sq_dist_f64(x.row(i), c.row(j))))
+                .fold((0, f64::INFINITY), |a, b| if b.1 < a.1 { b } else { a });
+            assert_eq!(lab[i] as usize, bj);
+            assert_eq!(dis[i], bd);
+        }
+    }
+
+    #[test]
+    fn inertia_never_increases_and_no_empty_clusters() {
+        let (x, _) = blobs(3, 30, 2, 1.0, 9);
+        // Five duplicated points force empty clusters for k = 8 after seeding duplicates.
+        let mut data = x.data.clone();
+        for _ in 0..5 {
+            data.extend_from_slice(&[100.0, 100.0]);
+        }
+        let x = Features::new(data, 2).unwrap();
+        let mut last = f64::INFINITY;
+        for it in 1..6 {
+            let p = KMeansParams {
+                k: 8,
+                iterations: it,
+                tolerance: 0.0,
+                seed: 2,
+                ..Default::default()
+            };
+            let km = KMeans::fit(&x, &p).unwrap();
+            assert!(km.inertia <= last + 1e-9);
+            last = km.inertia;
+            let labels = km.assign(&x).unwrap();
+            let used: std::collections::BTreeSet<u32> = labels.into_iter().collect();
+            assert!(used.len() >= 4);
+        }
+    }
+
+    #[test]
+    fn minibatch_finds_blobs() {
+        let (x, truth) = blobs(4, 500, 3, 0.2, 4);
+        let p = MiniBatchParams {
+            k: 4,
+            batch_size: 256,
+            iterations: 50,
+            init_size: 1000,
+            seed: 1,
+        };
+        let km = KMeans::fit_minibatch(&x, &p).unwrap();
+        for t in truth.iter_rows() {
+            let best = km
+                .centroids
+                .iter_rows()
+                .map(|c| sq_dist_f64(c, t).sqrt())
+                .fold(f64::INFINITY, f64::min);
+            assert!(best < 0.3, "{best}");
+        }
+    }
+
+    #[test]
+    fn bad_input_is_an_error() {
+        let x = Features::new(vec![0.0, 1.0, f32::NAN, 2.0], 2).unwrap();
+        let p = KMeansParams {
+            k: 1,
+            ..Default::default()
+        };
+        assert!(matches!(
+            KMeans::fit(&x, &p),
+            Err(EncodeError::NonFinite { row: 1, col: 0, .. })
+        ));
+        let y = Features::new(vec![0.0, 1.0], 2).unwrap();
+        assert!(matches!(
+            KMeans::fit(&y, &KMeansParams { k: 3, ..p }),
+            Err(EncodeError::TooFewRows { .. })
+        ));
+    }
+}

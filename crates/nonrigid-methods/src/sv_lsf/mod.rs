@@ -1,0 +1,383 @@
+//! SV-LSF and SV-LSF_kpca50 (T. Furuya and R. Ohbuchi; Lian et al. 2015, SHREC'15 non-rigid
+//! track, section 5.3): super vectors of localized statistical features.
+//!
+//! Pipeline (card 1 of `shared/methods/cards.md`):
+//! 1. 5,000 area-uniform oriented points (Osada et al. 2002), each with its triangle's normal,
+//!    scaled into a sphere of diameter 1 (centre and radius of the mesh's minimum bounding
+//!    sphere).
+//! 2. At every point a sphere of interest (SOI) with its own radius drawn from U[0.01, 0.15]
+//!    (per point, not per shape: the paper's "radius of each SOI is randomly selected"); its
+//!    625-D LSF, the surflet-pair histogram of Wahl et al. 2003 ([`lsf`]).
+//! 3. PCA 625 -> 64 fitted on a sample of the database's LSFs.
+//! 4. A diagonal GMM of 1,000 components on 250,000 LSF-64 vectors of the database.
+//! 5. Soft super-vector coding (Zhou et al. 2010): (64 + 1) x 1000 = 65,000 values; power
+//!    normalisation z <- sign(z)|z|^0.3 (paper eq. 4), then L2.
+//! 6. SV-LSF: cosine distance; SV-LSF_kpca50: dot-kernel PCA to 50 dimensions fitted on the
+//!    database's super vectors, then cosine distance. The paper's -(c+1)/2 ranks as 1 - c.
+
+pub mod lsf;
+
+pub use lsf::{LsfExtractor, LsfParams, OrientedPoints, PairRule, LSF_DIM};
+
+use crate::family::Dissimilarity;
+use crate::{Context, Family, MethodError, RunResult, ShapeSet};
+use nonrigid_encode::gmm::{Gmm, GmmParams};
+use nonrigid_encode::pca::{Kernel, KernelPca, Pca};
+use nonrigid_encode::supervector::{self, SuperVectorParams};
+use nonrigid_encode::{Distance, Features};
+use nonrigid_mesh::{normalize::bounding_sphere, sample::sample_surface, TriMesh};
+use rand::seq::index::sample as sample_indices;
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+use std::sync::Arc;
+
+/// The run of the 65,000-D super vectors.
+pub const RUN_SV: &str = "SV-LSF";
+/// The run of their 50-D dot-kernel PCA projections.
+pub const RUN_KPCA: &str = "SV-LSF_kpca50";
+const RUNS: [&str; 2] = [RUN_SV, RUN_KPCA];
+
+/// Every parameter of the two runs; [`Default`] is the paper's setting.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SvLsfParams {
+    /// Oriented points and LSFs.
+    pub lsf: LsfParams,
+    /// PCA output dimension (paper: 64).
+    pub pca_dim: usize,
+    /// LSF-625 rows, sampled evenly over the shapes, on which the PCA is fitted (our choice:
+    /// the paper says only "PCA").
+    pub pca_samples: usize,
+    /// GMM components (paper: 1,000); capped at `gmm_samples / min_rows_per_component` on
+    /// databases too small to support them.
+    pub gmm_k: usize,
+    /// LSF-64 rows drawn from the database for the GMM (paper: 250,000); capped at all there are.
+    pub gmm_samples: usize,
+    /// Fewest training rows per GMM component before K is reduced.
+    pub min_rows_per_component: usize,
+    /// EM iterations (the k-means initialisation runs `kmeans_iterations`).
+    pub gmm_iterations: usize,
+    /// Lloyd iterations of the GMM's k-means initialisation.
+    pub kmeans_iterations: usize,
+    /// Power-normalisation exponent (paper eq. 4: p = 0.3).
+    pub power: f64,
+    /// Kernel PCA output dimension (paper: 50); capped at N - 1.
+    pub kpca_dim: usize,
+}
+
+impl Default for SvLsfParams {
+    fn default() -> Self {
+        SvLsfParams {
+            lsf: LsfParams::default(),
+            pca_dim: 64,
+            pca_samples: 50_000,
+            gmm_k: 1000,
+            gmm_samples: 250_000,
+            min_rows_per_component: 20,
+            gmm_iterations: 20,
+            kmeans_iterations: 10,
+            power: 0.3,
+            kpca_dim: 50,
+        }
+    }
+}
+
+impl SvLsfParams {
+    /// A small setting for tests and quick looks: 1,000 points, 32 components.
+    pub fn small() -> Self {
+        SvLsfParams {
+            lsf: LsfParams {
+                n_points: 1000,
+                ..LsfParams::default()
+            },
+            pca_samples: 5_000,
+            gmm_k: 32,
+            gmm_samples: 20_000,
+            gmm_iterations: 10,
+            ..SvLsfParams::default()
+        }
+    }
+}
+
+/// The 5,000 (or `n`) oriented points of `mesh`, scaled into a sphere of diameter 1: sampled
+/// area-uniformly with their faces' normals, then mapped by p' = (p - c) / (2 R) with (c, R)
+/// the minimum bounding sphere of the vertices (it encloses the surface).
+pub fn oriented_points(mesh: &TriMesh, n: usize, seed: u64) -> Result<OrientedPoints, String> {
+    let s = sample_surface(mesh, n, seed);
+    if s.points.len() != n {
+        return Err("the mesh has no positive finite area to sample".into());
+    }
+    let (c, r) = bounding_sphere(mesh);
+    if !(r > 0.0 && r.is_finite()) {
+        return Err(format!("bounding sphere radius {r} is not positive"));
+    }
+    let k = 1.0 / (2.0 * r);
+    let points = s
+        .points
+        .iter()
+        .map(|p| [(p[0] - c[0]) * k, (p[1] - c[1]) * k, (p[2] - c[2]) * k])
+        .collect();
+    Ok(OrientedPoints {
+        points,
+        normals: s.normals,
+    })
+}
+
+/// The seed of one shape: the run's seed mixed with the mesh's content hash (FNV-1a), so that
+/// a mesh gets the same sampling in any database and at any position in it.
+pub fn shape_seed(seed: u64, content_hash: &str) -> u64 {
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325 ^ seed.wrapping_mul(0x9e37_79b9_7f4a_7c15);
+    for b in content_hash.bytes() {
+        h ^= b as u64;
+        h = h.wrapping_mul(0x0100_0000_01b3);
+    }
+    h
+}
+
+/// The LSF-625 of the SOIs `which` of one point set, one row each (SOIs in parallel).
+pub fn lsf_rows(ex: &LsfExtractor, which: &[usize]) -> Features {
+    let mut f = Features::zeros(which.len(), LSF_DIM);
+    f.data
+        .par_chunks_mut(LSF_DIM)
+        .zip(which.par_iter())
+        .for_each(|(row, &c)| ex.lsf_into(c, row));
+    f
+}
+
+/// The LSF-625 of every SOI of `mesh` (`n_points` rows), with the shape seed of
+/// [`shape_seed`].
+pub fn shape_lsf(mesh: &TriMesh, p: &LsfParams, seed: u64) -> Result<Features, String> {
+    let pts = oriented_points(mesh, p.n_points, seed)?;
+    let ex = LsfExtractor::new(&pts, p, seed);
+    let all: Vec<usize> = (0..ex.len()).collect();
+    Ok(lsf_rows(&ex, &all))
+}
+
+fn failed(stage: &str) -> impl Fn(nonrigid_encode::EncodeError) -> MethodError + '_ {
+    move |e| MethodError::Failed(format!("sv-lsf {stage}: {e}"))
+}
+
+/// `n` row indices out of `0..total` (all when `n >= total`), seeded, in increasing order.
+fn pick(total: usize, n: usize, seed: u64) -> Vec<usize> {
+    if n >= total {
+        return (0..total).collect();
+    }
+    let mut v = sample_indices(&mut ChaCha8Rng::seed_from_u64(seed), total, n).into_vec();
+    v.sort_unstable();
+    v
+}
+
+/// SV-LSF and SV-LSF_kpca50 (paper 5.3).
+#[derive(Debug, Clone, Default)]
+pub struct SvLsf {
+    /// The parameters.
+    pub params: SvLsfParams,
+}
+
+/// What the database-level fits turned out to be (for the report's notes).
+#[derive(Debug, Clone, PartialEq)]
+pub struct FitSummary {
+    /// LSF-625 rows the PCA was fitted on.
+    pub pca_rows: usize,
+    /// LSF-64 rows the GMM was fitted on.
+    pub gmm_rows: usize,
+    /// Components actually used.
+    pub gmm_k: usize,
+    /// Mean log-likelihood per EM iteration.
+    pub log_likelihood: Vec<f64>,
+}
+
+impl SvLsf {
+    /// The power- and L2-normalised super vector of every shape, `(pca_dim + 1) * K` values
+    /// each, and what the fits used.
+    pub fn super_vectors(
+        &self,
+        shapes: &ShapeSet,
+        ctx: &Context,
+    ) -> Result<(Vec<Vec<f32>>, FitSummary), MethodError> {
+        let p = &self.params;
+        let n = shapes.len();
+        if n == 0 {
+            return Ok((Vec::new(), FitSummary {
+                pca_rows: 0,
+                gmm_rows: 0,
+                gmm_k: 0,
+                log_likelihood: Vec::new(),
+            }));
+        }
+        let np = p.lsf.n_points;
+        let seeds: Vec<u64> = shapes.hashes.iter().map(|h| shape_seed(ctx.seed, h)).collect();
+        let bad = |index: usize| move |reason: String| MethodError::BadMesh { index, reason };
+
+        // 1. PCA on a sample of SOIs: an SOI's LSF depends only on the shape seed, so the
+        // sampled rows are exactly those the full pass recomputes below.
+        let per_shape = p.pca_samples.div_ceil(n).clamp(1, np);
+        let pca_parts = ctx.per_shape("sv-lsf: PCA sample", shapes, |i, mesh, _| {
+            let pts = oriented_points(mesh, np, seeds[i]).map_err(bad(i))?;
+            let ex = LsfExtractor::new(&pts, &p.lsf, seeds[i]);
+            Ok(lsf_rows(&ex, &pick(np, per_shape, seeds[i] ^ 0x9ca)))
+        })?;
+        let mut data = Vec::with_capacity(pca_parts.iter().map(|f| f.data.len()).sum());
+        for f in pca_parts {
+            data.extend_from_slice(&f.data);
+        }
+        let pca_train = Features::new(data, LSF_DIM).map_err(failed("PCA sample"))?;
+        let q = p.pca_dim.min(LSF_DIM);
+        let pca = Pca::fit(&pca_train, q, false).map_err(failed("PCA fit"))?;
+        let pca_rows = pca_train.rows();
+        drop(pca_train);
+
+        // 2. LSF-64 of every SOI, kept per shape (N x Np x 64 f32: 1.5 GB at 1,200 x 5,000).
+        let lsf64 = ctx.per_shape("sv-lsf: LSF", shapes, |i, mesh, _| {
+            let f = shape_lsf(mesh, &p.lsf, seeds[i]).map_err(bad(i))?;
+            pca.transform(&f).map_err(failed("PCA projection"))
+        })?;
+
+        // 3. GMM on rows sampled evenly over the shapes.
+        let per_shape = p.gmm_samples.div_ceil(n).clamp(1, np);
+        let mut data = Vec::with_capacity(n * per_shape * q);
+        for (i, f) in lsf64.iter().enumerate() {
+            for r in pick(f.rows(), per_shape, seeds[i] ^ 0x6e3) {
+                data.extend_from_slice(f.row(r));
+            }
+        }
+        let gmm_train = Features::new(data, q).map_err(failed("GMM sample"))?;
+        let gmm_rows = gmm_train.rows();
+        let k = p
+            .gmm_k
+            .min(gmm_rows / p.min_rows_per_component.max(1))
+            .max(1);
+        ctx.progress.start_stage("sv-lsf: GMM", 1);
+        let gmm = Gmm::fit(
+            &gmm_train,
+            &GmmParams {
+                k,
+                max_iter: p.gmm_iterations,
+                kmeans_iterations: p.kmeans_iterations,
+                seed: ctx.seed,
+                ..GmmParams::default()
+            },
+        )
+        .map_err(failed("GMM fit"));
+        ctx.progress.tick();
+        ctx.progress.finish_stage();
+        let gmm = gmm?;
+        drop(gmm_train);
+
+        // 4. Soft super vectors, shape by shape (each shape's LSF-64 is freed once encoded).
+        let svp = SuperVectorParams {
+            power: Some(p.power),
+            l2: true,
+            ..SuperVectorParams::sv_lsf()
+        };
+        ctx.progress.start_stage("sv-lsf: super vectors", n);
+        let svs: Result<Vec<Vec<f32>>, MethodError> = lsf64
+            .into_par_iter()
+            .map(|f| {
+                let r = supervector::encode(&gmm, &f, &svp).map_err(failed("super vector"));
+                ctx.progress.tick();
+                r
+            })
+            .collect();
+        ctx.progress.finish_stage();
+        Ok((svs?, FitSummary {
+            pca_rows,
+            gmm_rows,
+            gmm_k: k,
+            log_likelihood: gmm.log_likelihood.clone(),
+        }))
+    }
+}
+
+fn cosine() -> Dissimilarity {
+    Arc::new(|a, b| Distance::Cosine.eval(a, b))
+}
+
+impl Family for SvLsf {
+    fn id(&self) -> &'static str {
+        "sv_lsf"
+    }
+
+    fn runs(&self) -> &'static [&'static str] {
+        &RUNS
+    }
+
+    fn params(&self) -> String {
+        let p = &self.params;
+        format!(
+            "Np={} r=[{},{}] pairs={:?} max_pairs={} min_neighbours={} PCA 625->{} on {} rows, \
+             GMM K={} on {} rows ({} EM its), p={}, KPCA {}",
+            p.lsf.n_points,
+            p.lsf.r_min,
+            p.lsf.r_max,
+            p.lsf.pair_rule,
+            p.lsf.max_pairs,
+            p.lsf.min_neighbours,
+            p.pca_dim,
+            p.pca_samples,
+            p.gmm_k,
+            p.gmm_samples,
+            p.gmm_iterations,
+            p.power,
+            p.kpca_dim
+        )
+    }
+
+    fn compute(
+        &self,
+        shapes: &ShapeSet,
+        wanted: &[&str],
+        ctx: &Context,
+    ) -> Result<Vec<RunResult>, MethodError> {
+        let (svs, fit) = self.super_vectors(shapes, ctx)?;
+        let mut notes = vec![format!(
+            "PCA fitted on {} LSF rows; GMM K = {} (asked {}) on {} LSF-64 rows",
+            fit.pca_rows, fit.gmm_k, self.params.gmm_k, fit.gmm_rows
+        )];
+        if let Some(ll) = fit.log_likelihood.last() {
+            notes.push(format!("GMM mean log-likelihood {ll:.3} after {} steps", fit.log_likelihood.len()));
+        }
+        let mut out = Vec::new();
+        if wanted.contains(&RUN_KPCA) {
+            let n = svs.len();
+            let q = self.params.kpca_dim.min(n.saturating_sub(1));
+            let descriptors = if q == 0 {
+                vec![Vec::new(); n]
+            } else {
+                let x = Features::from_rows(&svs).map_err(failed("KPCA input"))?;
+                ctx.progress.start_stage("sv-lsf: KPCA", 1);
+                let y = KernelPca::fit(&x, q, Kernel::Linear)
+                    .and_then(|k| k.transform(&x))
+                    .map_err(failed("KPCA"));
+                ctx.progress.tick();
+                ctx.progress.finish_stage();
+                y?.iter_rows().map(|r| r.to_vec()).collect()
+            };
+            let mut kn = notes.clone();
+            if q < self.params.kpca_dim {
+                kn.push(format!("KPCA dimension capped at N - 1 = {q}"));
+            }
+            out.push((RUN_KPCA, descriptors, kn));
+        }
+        if wanted.contains(&RUN_SV) {
+            out.push((RUN_SV, svs, notes));
+        }
+        // Runs in the family's order.
+        out.sort_by_key(|(name, _, _)| RUNS.iter().position(|r| r == name));
+        Ok(out
+            .into_iter()
+            .map(|(name, descriptors, notes)| RunResult {
+                name: name.to_string(),
+                descriptors,
+                dissimilarity: cosine(),
+                notes,
+            })
+            .collect())
+    }
+}
+
+/// The family with the paper's parameters.
+pub fn family() -> Option<Box<dyn Family>> {
+    Some(Box::new(SvLsf::default()))
+}

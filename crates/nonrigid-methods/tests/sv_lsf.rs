@@ -1,0 +1,314 @@
+//! SV-LSF: surflet-pair features on hand-worked pairs, invariances and normalisation of the LSF,
+//! shape discrimination, super-vector size and norm, determinism of the whole run.
+
+use nonrigid_methods::sv_lsf::lsf::{pair_bin, pair_features, soi_radii};
+use nonrigid_methods::sv_lsf::{oriented_points, LsfExtractor, LsfParams, OrientedPoints, LSF_DIM};
+use nonrigid_mesh::primitives::{cylinder, icosphere};
+
+fn params() -> LsfParams {
+    LsfParams {
+        n_points: 2000,
+        ..LsfParams::default()
+    }
+}
+
+fn all_lsfs(pts: &OrientedPoints, p: &LsfParams, seed: u64) -> Vec<Vec<f32>> {
+    let ex = LsfExtractor::new(pts, p, seed);
+    (0..ex.len()).map(|c| ex.lsf(c)).collect()
+}
+
+fn mean_hist(h: &[Vec<f32>]) -> Vec<f64> {
+    let mut m = vec![0.0; LSF_DIM];
+    for r in h {
+        for (a, &b) in m.iter_mut().zip(r) {
+            *a += b as f64 / h.len() as f64;
+        }
+    }
+    m
+}
+
+fn l1(a: &[f64], b: &[f64]) -> f64 {
+    a.iter().zip(b).map(|(x, y)| (x - y).abs()).sum()
+}
+
+#[test]
+fn coplanar_pair_has_zero_angles() {
+    // n1 = n2 = z, d = x: u = z, v = x X z = -y, w = x; alpha = atan2(0, 1) = 0.
+    let f = pair_features([0.0; 3], [0.0, 0.0, 1.0], [0.5, 0.0, 0.0], [0.0, 0.0, 1.0]).unwrap();
+    assert_eq!(f, [0.0, 0.0, 0.0, 0.5]);
+    // alpha bin 2, beta bin 2, gamma bin 2, delta 0.5 / 1 -> bin 2.
+    let b = pair_bin([0.0; 3], [0.0, 0.0, 1.0], [0.5, 0.0, 0.0], [0.0, 0.0, 1.0], 1.0);
+    assert_eq!(b, Some(((2 * 5 + 2) * 5 + 2) * 5 + 2));
+}
+
+#[test]
+fn tilted_pair_by_hand() {
+    // n1 = z, n2 = (0, -s, c) tilted about x: v = -y, so beta = v.n2 = s and w.n2 = 0.
+    let t = 0.3f64;
+    let n2 = [0.0, -t.sin(), t.cos()];
+    let f = pair_features([0.0; 3], [0.0, 0.0, 1.0], [1.0, 0.0, 0.0], n2).unwrap();
+    assert!((f[0] - 0.0).abs() < 1e-12);
+    assert!((f[1] - t.sin()).abs() < 1e-12);
+    assert!(f[2].abs() < 1e-12);
+    assert!((f[3] - 1.0).abs() < 1e-12);
+}
+
+#[test]
+fn origin_is_the_point_whose_normal_is_more_perpendicular_to_the_line() {
+    // n2 along d: |n2.d| > |n1.d| = 0, so p1 stays the origin; swapping the arguments must give
+    // the same features (the rule makes the pair unordered).
+    let a = ([0.0; 3], [0.0, 0.0, 1.0]);
+    let b = ([1.0, 0.0, 0.0], [0.6, 0.0, 0.8]);
+    let f1 = pair_features(a.0, a.1, b.0, b.1).unwrap();
+    let f2 = pair_features(b.0, b.1, a.0, a.1).unwrap();
+    for k in 0..4 {
+        assert!((f1[k] - f2[k]).abs() < 1e-12, "{f1:?} vs {f2:?}");
+    }
+    assert!((f1[2] - 0.0).abs() < 1e-12, "gamma uses the origin's normal");
+}
+
+#[test]
+fn degenerate_pairs_are_skipped() {
+    let n = [0.0, 0.0, 1.0];
+    assert!(pair_features([0.0; 3], n, [0.0; 3], n).is_none());
+    // The line is parallel to both normals.
+    assert!(pair_features([0.0; 3], n, [0.0, 0.0, 1.0], n).is_none());
+}
+
+#[test]
+fn radii_lie_in_range_and_follow_the_seed() {
+    let p = LsfParams::default();
+    let r = soi_radii(1000, &p, 3);
+    assert!(r.iter().all(|&x| (0.01..=0.15).contains(&x)));
+    assert_eq!(r, soi_radii(1000, &p, 3));
+    assert_ne!(r, soi_radii(1000, &p, 4));
+    let spread = r.iter().cloned().fold(0.0, f64::max) - r.iter().cloned().fold(1.0, f64::min);
+    assert!(spread > 0.12, "radii span the range, got {spread}");
+}
+
+#[test]
+fn oriented_points_fit_a_unit_diameter_sphere() {
+    let mut m = icosphere(3);
+    for p in &mut m.positions {
+        *p = [p[0] * 7.0 + 3.0, p[1] * 7.0 - 1.0, p[2] * 7.0];
+    }
+    let pts = oriented_points(&m, 1000, 1).unwrap();
+    let far = pts
+        .points
+        .iter()
+        .map(|p| (p[0] * p[0] + p[1] * p[1] + p[2] * p[2]).sqrt())
+        .fold(0.0, f64::max);
+    assert!(far <= 0.5 + 1e-9 && far > 0.49, "max radius {far}");
+    for n in &pts.normals {
+        assert!(((n[0] * n[0] + n[1] * n[1] + n[2] * n[2]).sqrt() - 1.0).abs() < 1e-9);
+    }
+}
+
+#[test]
+fn zero_area_mesh_is_refused() {
+    let m = nonrigid_mesh::TriMesh::new(vec![[0.0; 3]; 3], vec![[0, 1, 2]]).unwrap();
+    assert!(oriented_points(&m, 10, 0).is_err());
+}
+
+#[test]
+fn histograms_sum_to_one() {
+    let pts = oriented_points(&icosphere(3), 2000, 5).unwrap();
+    for rule in [
+        nonrigid_methods::sv_lsf::PairRule::AllPairs,
+        nonrigid_methods::sv_lsf::PairRule::CentreNeighbour,
+    ] {
+        let p = LsfParams {
+            pair_rule: rule,
+            ..params()
+        };
+        for h in all_lsfs(&pts, &p, 9) {
+            assert_eq!(h.len(), LSF_DIM);
+            let s: f64 = h.iter().map(|&x| x as f64).sum();
+            assert!((s - 1.0).abs() < 1e-5, "sum {s}");
+            assert!(h.iter().all(|&x| x >= 0.0));
+        }
+    }
+}
+
+fn rotate(pts: &OrientedPoints) -> OrientedPoints {
+    // Rotation about the axis (1, 2, 2)/3 by 1 radian (Rodrigues), then a translation.
+    let k = [1.0 / 3.0, 2.0 / 3.0, 2.0 / 3.0];
+    let (s, c) = 1f64.sin_cos();
+    let rot = |v: [f64; 3]| {
+        let kxv = [
+            k[1] * v[2] - k[2] * v[1],
+            k[2] * v[0] - k[0] * v[2],
+            k[0] * v[1] - k[1] * v[0],
+        ];
+        let kv = k[0] * v[0] + k[1] * v[1] + k[2] * v[2];
+        [0, 1, 2].map(|i| v[i] * c + kxv[i] * s + k[i] * kv * (1.0 - c))
+    };
+    OrientedPoints {
+        points: pts
+            .points
+            .iter()
+            .map(|&p| {
+                let q = rot(p);
+                [q[0] + 0.3, q[1] - 2.0, q[2] + 1.5]
+            })
+            .collect(),
+        normals: pts.normals.iter().map(|&n| rot(n)).collect(),
+    }
+}
+
+#[test]
+fn lsf_is_invariant_to_rotation_and_translation() {
+    let pts = oriented_points(&nonrigid_mesh::primitives::torus(1.0, 0.4, 40, 20), 2000, 2).unwrap();
+    let moved = rotate(&pts);
+    let p = params();
+    let a = all_lsfs(&pts, &p, 11);
+    let b = all_lsfs(&moved, &p, 11);
+    // Same points, same radii and same pair sampling: identical histograms, except where
+    // rounding moves a feature across a bin edge or a point across the SOI boundary.
+    let identical = a.iter().zip(&b).filter(|(x, y)| x == y).count();
+    assert!(identical * 100 >= 99 * a.len(), "{identical} of {} identical", a.len());
+    let worst = a
+        .iter()
+        .zip(&b)
+        .map(|(x, y)| x.iter().zip(y).map(|(u, v)| (u - v).abs()).sum::<f32>())
+        .fold(0.0, f32::max);
+    assert!(worst < 0.05, "worst L1 difference {worst}");
+}
+
+#[test]
+fn sphere_and_cylinder_differ_clearly() {
+    let p = params();
+    let sphere = |seed| mean_hist(&all_lsfs(&oriented_points(&icosphere(4), 2000, seed).unwrap(), &p, seed));
+    let cyl = mean_hist(&all_lsfs(
+        &oriented_points(&cylinder(0.3, 1.0, 48, 16), 2000, 1).unwrap(),
+        &p,
+        1,
+    ));
+    let (s1, s2) = (sphere(1), sphere(2));
+    let within = l1(&s1, &s2);
+    let between = l1(&s1, &cyl);
+    assert!(between > 5.0 * within, "between {between}, within {within}");
+}
+
+mod pipeline {
+    use nonrigid_mesh::cache::DiskCache;
+    use nonrigid_mesh::primitives::{cube, cylinder, icosphere, torus};
+    use nonrigid_mesh::TriMesh;
+    use nonrigid_methods::sv_lsf::{LsfParams, SvLsf, SvLsfParams, RUN_KPCA, RUN_SV};
+    use nonrigid_methods::{Context, Family, RunResult, ShapeSet};
+
+    fn moved(mut m: TriMesh, s: f64, t: [f64; 3]) -> TriMesh {
+        let (sn, cs) = (0.7 * s).sin_cos();
+        for p in &mut m.positions {
+            // A rotation about z plus scale and translation: the descriptor must not care.
+            let (x, y) = (cs * p[0] - sn * p[1], sn * p[0] + cs * p[1]);
+            *p = [s * x + t[0], s * y + t[1], s * p[2] + t[2]];
+        }
+        m
+    }
+
+    fn shapes() -> (ShapeSet, Vec<usize>) {
+        let mut meshes = Vec::new();
+        let mut class = Vec::new();
+        for (c, make) in [
+            (|| icosphere(3)) as fn() -> TriMesh,
+            || torus(1.0, 0.35, 40, 16),
+            || cylinder(0.25, 2.0, 32, 16),
+        ]
+        .into_iter()
+        .enumerate()
+        {
+            for k in 0..3 {
+                let s = 1.0 + k as f64;
+                meshes.push(moved(make(), s, [k as f64, -(c as f64), 2.0]));
+                class.push(c);
+            }
+        }
+        (ShapeSet::new(meshes), class)
+    }
+
+    fn run(params: SvLsfParams, shapes: &ShapeSet, seed: u64) -> Vec<RunResult> {
+        let cache = DiskCache::disabled();
+        let ctx = Context::plain(&cache, seed);
+        SvLsf { params }
+            .compute(shapes, &[RUN_SV, RUN_KPCA], &ctx)
+            .unwrap()
+    }
+
+    #[test]
+    fn super_vectors_have_65000_unit_norm_dimensions() {
+        let set = ShapeSet::new(vec![icosphere(3), cube(), torus(1.0, 0.4, 30, 12), cylinder(0.3, 1.0, 24, 8)]);
+        let params = SvLsfParams {
+            lsf: LsfParams {
+                n_points: 1000,
+                ..LsfParams::default()
+            },
+            pca_samples: 2000,
+            gmm_k: 1000,
+            min_rows_per_component: 1,
+            gmm_iterations: 2,
+            kmeans_iterations: 2,
+            ..SvLsfParams::default()
+        };
+        let cache = DiskCache::disabled();
+        let (svs, fit) = SvLsf { params }
+            .super_vectors(&set, &Context::plain(&cache, 1))
+            .unwrap();
+        assert_eq!(fit.gmm_k, 1000);
+        assert_eq!(fit.gmm_rows, 4000);
+        assert_eq!(svs.len(), 4);
+        for v in &svs {
+            assert_eq!(v.len(), 65_000);
+            let norm: f64 = v.iter().map(|&x| (x as f64).powi(2)).sum::<f64>().sqrt();
+            assert!((norm - 1.0).abs() < 1e-5, "norm {norm}");
+        }
+    }
+
+    #[test]
+    fn whole_run_is_deterministic_per_seed() {
+        let (set, _) = shapes();
+        let a = run(SvLsfParams::small(), &set, 7);
+        let b = run(SvLsfParams::small(), &set, 7);
+        let c = run(SvLsfParams::small(), &set, 8);
+        assert_eq!(a.len(), 2);
+        assert_eq!(a[0].name, RUN_SV);
+        assert_eq!(a[1].name, RUN_KPCA);
+        for k in 0..2 {
+            assert_eq!(a[k].descriptors, b[k].descriptors, "{}", a[k].name);
+            assert_ne!(a[k].descriptors, c[k].descriptors, "{}", a[k].name);
+        }
+        // KPCA is capped at N - 1 = 8 dimensions.
+        assert!(a[1].descriptors.iter().all(|d| d.len() == 8));
+        assert!(a[1].notes.iter().any(|n| n.contains("capped")));
+    }
+
+    #[test]
+    fn nearest_neighbour_is_the_same_primitive() {
+        let (set, class) = shapes();
+        for r in run(SvLsfParams::small(), &set, 3) {
+            let m = r.matrix();
+            let n = class.len();
+            for i in 0..n {
+                let nn = (0..n)
+                    .filter(|&j| j != i)
+                    .min_by(|&a, &b| m[i * n + a].total_cmp(&m[i * n + b]))
+                    .unwrap();
+                assert_eq!(class[nn], class[i], "{}: shape {i} retrieves {nn}", r.name);
+            }
+        }
+    }
+
+    #[test]
+    fn a_degenerate_mesh_is_named() {
+        let bad = TriMesh::new(vec![[0.0; 3]; 3], vec![[0, 1, 2]]).unwrap();
+        let set = ShapeSet::new(vec![icosphere(2), bad]);
+        let cache = DiskCache::disabled();
+        let err = SvLsf {
+            params: SvLsfParams::small(),
+        }
+        .compute(&set, &[RUN_SV], &Context::plain(&cache, 0))
+        .err()
+        .unwrap();
+        assert!(err.to_string().contains("mesh 1"), "{err}");
+    }
+}

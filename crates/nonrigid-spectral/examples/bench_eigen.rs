@@ -1,0 +1,113 @@
+//! Eigensolver benchmark: builds an irregular torus of about `--n` vertices (unit area, seeded
+//! jitter so no eigenvalue is repeated), solves for the `k` smallest pairs with
+//! [`smallest_eigenpairs`], prints the time, and writes `L`, `M` and the eigenvalues as raw
+//! little-endian files under `--out` for `benches/scipy_eigsh.py`, which solves the same problem
+//! with scipy's `eigsh(L, k, M=M, sigma=-0.01)` and compares.
+//!
+//! ```text
+//! cargo run --release -p nonrigid-spectral --example bench_eigen -- --n 10000 --k 100,300 --out /tmp/eig10k
+//! python3 crates/nonrigid-spectral/benches/scipy_eigsh.py /tmp/eig10k
+//! ```
+
+use nonrigid_mesh::TriMesh;
+use nonrigid_spectral::eigen::{smallest_eigenpairs, EigenOptions};
+use nonrigid_spectral::laplacian::cotangent;
+use rand::{Rng, SeedableRng};
+use std::io::Write;
+use std::time::Instant;
+
+fn irregular_torus(n: usize, seed: u64) -> TriMesh {
+    let nv = ((n as f64 / 2.0).sqrt()).round().max(3.0) as usize;
+    let nu = (n / nv).max(3);
+    let mut m = nonrigid_mesh::primitives::torus(1.0, 0.4, nu, nv);
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+    let h = 0.25 * std::f64::consts::TAU * 0.4 / nv as f64;
+    for p in m.positions.iter_mut() {
+        for c in p.iter_mut() {
+            *c += h * (rng.random::<f64>() - 0.5);
+        }
+        // Break the rotational symmetry.
+        p[0] *= 1.15;
+        p[2] *= 0.9 + 0.1 * p[1];
+    }
+    let s = 1.0 / m.total_area().sqrt();
+    for p in m.positions.iter_mut() {
+        for c in p.iter_mut() {
+            *c *= s;
+        }
+    }
+    m
+}
+
+fn write_raw<T: Copy>(path: &std::path::Path, data: &[T], to_bytes: impl Fn(T) -> [u8; 8]) {
+    let mut f = std::io::BufWriter::new(std::fs::File::create(path).expect("create"));
+    for &x in data {
+        f.write_all(&to_bytes(x)).expect("write");
+    }
+}
+
+fn main() {
+    let mut n = 10_000usize;
+    let mut ks = vec![100usize, 300];
+    let mut out: Option<std::path::PathBuf> = None;
+    let mut opts = EigenOptions::default();
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    let mut i = 0;
+    while i < args.len() {
+        let v = args.get(i + 1).cloned().unwrap_or_default();
+        match args[i].as_str() {
+            "--n" => n = v.parse().expect("--n"),
+            "--k" => ks = v.split(',').map(|s| s.parse().expect("--k")).collect(),
+            "--out" => out = Some(v.into()),
+            "--block" => opts.block_size = v.parse().expect("--block"),
+            "--basis" => opts.max_basis = v.parse().expect("--basis"),
+            other => panic!("unknown argument {other}"),
+        }
+        i += 2;
+    }
+    let mesh = irregular_torus(n, 7);
+    let t0 = Instant::now();
+    let lb = cotangent(&mesh).expect("laplacian");
+    println!(
+        "mesh: {} vertices, {} faces; L assembled in {:.3} s; threads {}",
+        mesh.num_vertices(),
+        mesh.num_faces(),
+        t0.elapsed().as_secs_f64(),
+        rayon::current_num_threads()
+    );
+    if let Some(dir) = &out {
+        std::fs::create_dir_all(dir).expect("out dir");
+        let l = lb.stiffness.as_ref();
+        let cp = l.symbolic().col_ptr();
+        let ri = l.symbolic().row_idx();
+        let (mut rows, mut cols) = (Vec::new(), Vec::new());
+        for j in 0..lb.n() {
+            for p in cp[j]..cp[j + 1] {
+                rows.push(ri[p] as i64);
+                cols.push(j as i64);
+            }
+        }
+        write_raw(&dir.join("rows.i64"), &rows, i64::to_le_bytes);
+        write_raw(&dir.join("cols.i64"), &cols, i64::to_le_bytes);
+        write_raw(&dir.join("vals.f64"), l.val(), f64::to_le_bytes);
+        write_raw(&dir.join("mass.f64"), &lb.mass, f64::to_le_bytes);
+    }
+    for &k in &ks {
+        opts.k = k;
+        opts.sigma = Some(-0.01);
+        let t = Instant::now();
+        let p = smallest_eigenpairs(&lb, &opts).expect("eigensolver");
+        let secs = t.elapsed().as_secs_f64();
+        println!(
+            "rust k={k}: {secs:.3} s, method {}, restarts {}, max residual {:.2e}, lambda_k {:.6}",
+            p.method,
+            p.restarts,
+            p.max_residual,
+            p.values[p.k() - 1]
+        );
+        if let Some(dir) = &out {
+            write_raw(&dir.join(format!("evals_{k}.f64")), &p.values, f64::to_le_bytes);
+            std::fs::write(dir.join(format!("time_{k}.txt")), format!("{secs}\n")).expect("time");
+        }
+    }
+}

@@ -1,0 +1,944 @@
+//! The `k` smallest eigenpairs of the generalized problem `L phi = lambda M phi` (cotangent
+//! stiffness `L`, lumped mass `M`): block shift-invert Lanczos in the `M` inner product with thick
+//! restart, plus a dense solver for small meshes.
+//!
+//! # Algorithm
+//! Shift-invert (Ericsson and Ruhe 1980): with `sigma < 0`, `K = L - sigma M` is symmetric positive
+//! definite, and the operator `A = K^-1 M` is self-adjoint in the `M` inner product with eigenvalues
+//! `theta = 1 / (lambda - sigma)`, so the smallest `lambda` are the largest, best separated `theta`.
+//! `K` is factored once by faer's sparse Cholesky (supernodal, AMD fill-reducing ordering) and each
+//! Lanczos step solves for a whole block of right-hand sides.
+//!
+//! The Krylov basis is built by block Lanczos (Golub and Underwood 1977) with full
+//! reorthogonalisation against the whole basis, done twice ("twice is enough", Giraud, Langou and
+//! Rozloznik 2005) as matrix-matrix products, and again per vector when a column loses more than
+//! three digits (the DGKS criterion, Daniel, Gragg, Kaufman and Stewart 1976). A column that
+//! vanishes (an exhausted Krylov space, e.g. on a tiny mesh) is replaced by a random vector. Since
+//! every projection coefficient is kept, the projected matrix `H = V^T M A V` is available exactly
+//! and the restart is the Krylov-Schur form of thick restart (Wu and Simon 2000; Stewart 2001):
+//! keep the wanted Ritz vectors plus the residual block, with `H` = diag(theta) bordered by the
+//! coupling row. Converged Ritz vectors are kept in every restart ("soft locking": they stay in the
+//! basis and keep improving, instead of being deflated, which is cheaper to get right).
+//! Rayleigh-Ritz uses faer's dense self-adjoint eigensolver.
+//!
+//! Convergence is declared on the *true* residual of each wanted pair,
+//! `||L x - lambda M x|| / (||L x|| + |lambda| ||M x|| + 1e-6 ||L||_1 ||x||)` (Euclidean norms), at
+//! most `tol` (default 1e-8). The last term is a floor for the null vectors, where both `L x` and
+//! `lambda` are round-off; it is below `L x` for any genuine non-zero eigenvector. The cheap
+//! Lanczos estimate `||B y|| / theta` only decides *when* to compute true residuals.
+//!
+//! Eigenvalues are returned ascending, eigenvectors `M`-orthonormal, each with its entry of largest
+//! magnitude made positive (a deterministic sign). The start block is drawn from ChaCha8 with the
+//! given seed, so equal input and seed give equal bytes (given the same thread count, since parallel
+//! matrix products sum in a thread-dependent order).
+//!
+//! Hand-written because no Rust crate solves the generalized shift-invert problem over a sparse
+//! factorisation (faer has dense eigensolvers and sparse factorisations, not sparse eigensolvers).
+//!
+//! Meshes with at most [`EigenOptions::dense_below`] vertices, or where `k` is a large fraction of
+//! `n`, use the dense solver: `M^-1/2 L M^-1/2` (diagonal `M`) by faer's self-adjoint eigen.
+//! Asking for `k > n` pairs gives all `n` with a warning in [`EigenPairs::warnings`].
+//!
+//! Comparison (see `examples/bench_eigen.rs` and the crate README section in the report): block
+//! Lanczos as above was the only method implemented; LOBPCG and spectrum slicing were not tried.
+
+use crate::{LaplaceBeltrami, SpectralError};
+use faer::linalg::matmul::matmul;
+use faer::sparse::linalg::matmul::sparse_dense_matmul;
+use faer::dyn_stack::{MemBuffer, MemStack};
+use faer::sparse::linalg::cholesky::{factorize_symbolic_cholesky, LltRef, SymbolicCholesky};
+use faer::Conj;
+use faer::reborrow::{Reborrow, ReborrowMut};
+use faer::{Accum, Mat, MatMut, MatRef, Par, Side};
+use nonrigid_mesh::cache::DiskCache;
+use nonrigid_mesh::TriMesh;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+
+/// Parameters of [`smallest_eigenpairs`].
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct EigenOptions {
+    /// Number of eigenpairs wanted (capped at the number of vertices, with a warning).
+    pub k: usize,
+    /// The shift; `None` means `-0.01 / area`, i.e. scipy's customary `sigma = -0.01` on a mesh of
+    /// unit area, and scale-invariant otherwise. Must be negative so `L - sigma M` is definite.
+    pub sigma: Option<f64>,
+    /// Relative true-residual tolerance (default 1e-8).
+    pub tol: f64,
+    /// Lanczos block size; 0 picks one from `k` (16 up to k = 100, else 24).
+    pub block_size: usize,
+    /// Largest Krylov basis before a restart; 0 picks `2k + block`.
+    pub max_basis: usize,
+    /// Restarts before giving up.
+    pub max_restarts: usize,
+    /// Seed of the random start block.
+    pub seed: u64,
+    /// Meshes with at most this many vertices use the dense solver.
+    pub dense_below: usize,
+}
+
+impl Default for EigenOptions {
+    fn default() -> Self {
+        EigenOptions {
+            k: 300,
+            sigma: None,
+            tol: 1e-8,
+            block_size: 0,
+            max_basis: 0,
+            max_restarts: 100,
+            seed: 0,
+            dense_below: 1000,
+        }
+    }
+}
+
+impl EigenOptions {
+    /// The defaults with `k` pairs.
+    pub fn with_k(k: usize) -> Self {
+        EigenOptions {
+            k,
+            ..Default::default()
+        }
+    }
+
+    /// A stable string naming these options, for cache keys.
+    pub fn cache_key(&self) -> String {
+        format!("{self:?}")
+    }
+}
+
+/// Eigenpairs of `L phi = lambda M phi`, ascending.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct EigenPairs {
+    /// Eigenvalues, ascending (one zero per connected component).
+    pub values: Vec<f64>,
+    /// Eigenvectors, `n x k` column-major (`vectors[i * n + v]` is vertex `v` of vector `i`),
+    /// `M`-orthonormal.
+    pub vectors: Vec<f64>,
+    /// Number of vertices.
+    pub n: usize,
+    /// The lumped masses used (the diagonal of `M`).
+    pub mass: Vec<f64>,
+    /// Relative true residual of each pair.
+    pub residuals: Vec<f64>,
+    /// The largest of `residuals`.
+    pub max_residual: f64,
+    /// The shift used.
+    pub sigma: f64,
+    /// Thick restarts done (0 for the dense solver).
+    pub restarts: usize,
+    /// "lanczos" or "dense".
+    pub method: String,
+    /// Non-fatal issues (e.g. `k` capped at `n`).
+    pub warnings: Vec<String>,
+}
+
+impl EigenPairs {
+    /// Number of pairs.
+    pub fn k(&self) -> usize {
+        self.values.len()
+    }
+
+    /// Eigenvector `i` (length `n`).
+    pub fn vector(&self, i: usize) -> &[f64] {
+        &self.vectors[i * self.n..(i + 1) * self.n]
+    }
+
+    /// Total area (sum of the masses).
+    pub fn total_area(&self) -> f64 {
+        self.mass.iter().sum()
+    }
+
+    /// How many leading eigenvalues are zero (one per connected component): those below
+    /// `1e-6 * max(lambda_last, 1/area)`.
+    pub fn num_zero(&self) -> usize {
+        let last = self.values.last().copied().unwrap_or(0.0);
+        let thr = 1e-6 * last.max(1.0 / self.total_area());
+        self.values.iter().take_while(|&&l| l <= thr).count()
+    }
+
+    /// Keeps only the first `k` pairs (no-op when there are fewer).
+    pub fn truncate(&mut self, k: usize) {
+        if k < self.k() {
+            self.values.truncate(k);
+            self.vectors.truncate(k * self.n);
+            self.residuals.truncate(k);
+            self.max_residual = self.residuals.iter().fold(0.0, |a: f64, &b| a.max(b));
+        }
+    }
+}
+
+/// The `k` smallest eigenpairs of the operator (see the module doc for the method).
+pub fn smallest_eigenpairs(
+    lb: &LaplaceBeltrami,
+    opts: &EigenOptions,
+) -> Result<EigenPairs, SpectralError> {
+    let n = lb.n();
+    if n == 0 {
+        return Err(SpectralError::InvalidParameter("empty operator".into()));
+    }
+    if opts.k == 0 {
+        return Err(SpectralError::InvalidParameter(
+            "k must be at least 1".into(),
+        ));
+    }
+    if !(opts.tol > 0.0 && opts.tol < 1.0) {
+        return Err(SpectralError::InvalidParameter(format!(
+            "tol = {} must lie in (0, 1)",
+            opts.tol
+        )));
+    }
+    let sigma = opts.sigma.unwrap_or(-0.01 / lb.total_area());
+    if !(sigma < 0.0 && sigma.is_finite()) {
+        return Err(SpectralError::InvalidParameter(format!(
+            "sigma = {sigma} must be negative and finite"
+        )));
+    }
+    let mut warnings = Vec::new();
+    let mut k = opts.k;
+    if k > n {
+        warnings.push(format!(
+            "asked for {k} eigenpairs but the mesh has {n} vertices: returning {n}"
+        ));
+        k = n;
+    }
+    let b = block_size(opts, k);
+    let m_max = basis_size(opts, k, b);
+    if n <= opts.dense_below || m_max + 2 * b > n {
+        let mut p = dense(lb, k)?;
+        p.sigma = sigma;
+        p.warnings.extend(warnings);
+        return Ok(p);
+    }
+    let mut p = lanczos(lb, k, sigma, b, m_max, opts)?;
+    p.warnings.extend(warnings);
+    Ok(p)
+}
+
+/// Eigenpairs from the cache, or computed (cotangent operator) and stored. The key is the mesh's
+/// content hash plus the options.
+pub fn eigenpairs_cached(
+    mesh: &TriMesh,
+    opts: &EigenOptions,
+    cache: &DiskCache,
+) -> Result<EigenPairs, SpectralError> {
+    let key = format!("{}|cotangent|{}", mesh.content_hash(), opts.cache_key());
+    cache.get_or_compute("eigen", &key, || {
+        let lb = crate::laplacian::cotangent(mesh)?;
+        smallest_eigenpairs(&lb, opts)
+    })
+}
+
+fn block_size(opts: &EigenOptions, k: usize) -> usize {
+    let b = if opts.block_size > 0 {
+        opts.block_size
+    } else if k <= 100 {
+        16
+    } else {
+        24
+    };
+    b.min(k.max(2))
+}
+
+fn basis_size(opts: &EigenOptions, k: usize, b: usize) -> usize {
+    let m = if opts.max_basis > 0 {
+        opts.max_basis
+    } else {
+        2 * k + b
+    };
+    m.max(k + 2 * b)
+}
+
+/// Maximum absolute column sum of `L`.
+fn norm1(lb: &LaplaceBeltrami) -> f64 {
+    let l = lb.stiffness.as_ref();
+    let cp = l.symbolic().col_ptr();
+    let vals = l.val();
+    (0..lb.n())
+        .map(|j| vals[cp[j]..cp[j + 1]].iter().map(|v| v.abs()).sum::<f64>())
+        .fold(0.0, f64::max)
+}
+
+/// True relative residuals of the columns of `x` (n x k) with eigenvalues `lambda`.
+fn true_residuals(lb: &LaplaceBeltrami, x: MatRef<'_, f64>, lambda: &[f64], l1: f64) -> Vec<f64> {
+    let n = lb.n();
+    let mut lx = Mat::<f64>::zeros(n, x.ncols());
+    sparse_dense_matmul(
+        lx.as_mut(),
+        Accum::Replace,
+        lb.stiffness.as_ref(),
+        x,
+        1.0,
+        Par::rayon(0),
+    );
+    (0..x.ncols())
+        .map(|c| {
+            let (mut r2, mut lx2, mut mx2, mut x2) = (0.0, 0.0, 0.0, 0.0);
+            for i in 0..n {
+                let xi = x[(i, c)];
+                let mxi = lb.mass[i] * xi;
+                let li = lx[(i, c)];
+                let r = li - lambda[c] * mxi;
+                r2 += r * r;
+                lx2 += li * li;
+                mx2 += mxi * mxi;
+                x2 += xi * xi;
+            }
+            r2.sqrt() / (lx2.sqrt() + lambda[c].abs() * mx2.sqrt() + 1e-6 * l1 * x2.sqrt())
+        })
+        .collect()
+}
+
+/// Flips each column so its largest-magnitude entry is positive.
+fn fix_signs(vectors: &mut [f64], n: usize) {
+    for v in vectors.chunks_mut(n) {
+        let mut best = 0.0f64;
+        let mut sign = 1.0;
+        for &x in v.iter() {
+            if x.abs() > best * (1.0 + 1e-12) {
+                best = x.abs();
+                sign = x.signum();
+            }
+        }
+        if sign < 0.0 {
+            v.iter_mut().for_each(|x| *x = -*x);
+        }
+    }
+}
+
+/// Dense solver: eigen of `M^-1/2 L M^-1/2`.
+fn dense(lb: &LaplaceBeltrami, k: usize) -> Result<EigenPairs, SpectralError> {
+    let n = lb.n();
+    let isq: Vec<f64> = lb.mass.iter().map(|m| 1.0 / m.sqrt()).collect();
+    let mut s = Mat::<f64>::zeros(n, n);
+    let l = lb.stiffness.as_ref();
+    let cp = l.symbolic().col_ptr();
+    let ri = l.symbolic().row_idx();
+    let vals = l.val();
+    for j in 0..n {
+        for p in cp[j]..cp[j + 1] {
+            let i = ri[p];
+            s[(i, j)] += vals[p] * isq[i] * isq[j];
+        }
+    }
+    let evd = s
+        .as_ref()
+        .self_adjoint_eigen(Side::Lower)
+        .map_err(|e| SpectralError::DenseEigen(format!("{e:?}")))?;
+    let u = evd.U();
+    let sv = evd.S();
+    let values: Vec<f64> = (0..k).map(|i| sv[i]).collect();
+    let mut x = Mat::<f64>::zeros(n, k);
+    for c in 0..k {
+        for i in 0..n {
+            x[(i, c)] = u[(i, c)] * isq[i];
+        }
+    }
+    let residuals = true_residuals(lb, x.as_ref(), &values, norm1(lb));
+    let mut vectors = Vec::with_capacity(n * k);
+    for c in 0..k {
+        vectors.extend_from_slice(x.col_as_slice(c));
+    }
+    fix_signs(&mut vectors, n);
+    let max_residual = residuals.iter().fold(0.0, |a: f64, &b| a.max(b));
+    Ok(EigenPairs {
+        values,
+        vectors,
+        n,
+        mass: lb.mass.clone(),
+        residuals,
+        max_residual,
+        sigma: 0.0,
+        restarts: 0,
+        method: "dense".into(),
+        warnings: Vec::new(),
+    })
+}
+
+/// Number of per-vector DGKS passes so far (a diagnostic for benchmarks).
+pub static DGKS_COUNT: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
+
+/// `M`-inner product of two vectors.
+#[inline]
+fn mdot(m: &[f64], a: &[f64], b: &[f64]) -> f64 {
+    m.iter()
+        .zip(a)
+        .zip(b)
+        .map(|((m, a), b)| m * a * b)
+        .sum::<f64>()
+}
+
+/// `a -= r * b`.
+#[inline]
+fn axpy(a: &mut [f64], r: f64, b: &[f64]) {
+    a.iter_mut().zip(b).for_each(|(a, b)| *a -= r * b);
+}
+
+/// A sparse Cholesky factor of `K = L - sigma M` (faer's supernodal/simplicial LLT, AMD
+/// ordering), solved column-chunk-parallel with sequential kernels: faer's own parallel
+/// solve with a few right-hand sides spent more time in coordination than in the solve.
+struct Factor {
+    symbolic: SymbolicCholesky<usize>,
+    values: Vec<f64>,
+}
+
+impl Factor {
+    fn new(k: faer::sparse::SparseColMatRef<'_, usize, f64>, sigma: f64) -> Result<Self, SpectralError> {
+        let ferr = |e: String| SpectralError::Factorization { sigma, reason: e };
+        let symbolic = factorize_symbolic_cholesky(
+            k.symbolic(),
+            Side::Lower,
+            Default::default(),
+            Default::default(),
+        )
+        .map_err(|e| ferr(format!("{e:?}")))?;
+        let mut values = vec![0.0f64; symbolic.len_val()];
+        let par = Par::rayon(0);
+        let mut buf =
+            MemBuffer::try_new(symbolic.factorize_numeric_llt_scratch::<f64>(par, Default::default()))
+                .map_err(|e| ferr(format!("{e:?}")))?;
+        symbolic
+            .factorize_numeric_llt::<f64>(
+                &mut values,
+                k,
+                Side::Lower,
+                Default::default(),
+                par,
+                MemStack::new(&mut buf),
+                Default::default(),
+            )
+            .map_err(|e| ferr(format!("{e:?}")))?;
+        Ok(Factor { symbolic, values })
+    }
+
+    /// Solves `K x = rhs` in place, column chunks in parallel.
+    fn solve(&self, rhs: MatMut<'_, f64>) {
+        use rayon::prelude::*;
+        let threads = rayon::current_num_threads().max(1);
+        let b = rhs.ncols();
+        let per = b.div_ceil(threads).max(1);
+        let mut parts = Vec::new();
+        let mut rest = rhs;
+        while rest.ncols() > 0 {
+            let take = per.min(rest.ncols());
+            let (a, r) = rest.split_at_col_mut(take);
+            parts.push(a);
+            rest = r;
+        }
+        let llt = LltRef::new(&self.symbolic, &self.values);
+        parts.into_par_iter().for_each(|part| {
+            let mut buf = MemBuffer::new(
+                self.symbolic
+                    .solve_in_place_scratch::<f64>(part.ncols(), Par::Seq),
+            );
+            llt.solve_in_place_with_conj(Conj::No, part, Par::Seq, MemStack::new(&mut buf));
+        });
+    }
+}
+
+/// Rows per chunk of the tall-skinny products (a chunk of `V` stays in the last-level cache
+/// for moderate basis sizes, and chunks are the unit of parallel work).
+const ROW_CHUNK: usize = 1024;
+
+/// `c = v^T w` for tall `v` (n x j) and `w` (n x b): row chunks in parallel, summed.
+/// Hand-rolled around faer's sequential kernel because faer's own parallel split of this
+/// inner-dimension-n shape was several times slower on two cores.
+fn gemm_tn(v: MatRef<'_, f64>, w: MatRef<'_, f64>, mut c: MatMut<'_, f64>) {
+    use rayon::prelude::*;
+    let n = v.nrows();
+    let (j, b) = (v.ncols(), w.ncols());
+    let chunks: Vec<usize> = (0..n).step_by(ROW_CHUNK).collect();
+    let partial = chunks
+        .par_iter()
+        .fold(
+            || Mat::<f64>::zeros(j, b),
+            |mut acc, &start| {
+                let len = ROW_CHUNK.min(n - start);
+                matmul(
+                    acc.as_mut(),
+                    Accum::Add,
+                    v.subrows(start, len).transpose(),
+                    w.subrows(start, len),
+                    1.0,
+                    Par::Seq,
+                );
+                acc
+            },
+        )
+        .reduce(
+            || Mat::<f64>::zeros(j, b),
+            |mut a, b| {
+                a += &b;
+                a
+            },
+        );
+    c.copy_from(&partial);
+}
+
+/// `w -= v c` by row chunks in parallel.
+fn gemm_nn_sub(v: MatRef<'_, f64>, c: MatRef<'_, f64>, w: MatMut<'_, f64>) {
+    use rayon::prelude::*;
+    let n = v.nrows();
+    let chunks: Vec<(usize, MatMut<'_, f64>)> = {
+        let mut out = Vec::new();
+        let mut rest = w;
+        let mut start = 0;
+        while start < n {
+            let len = ROW_CHUNK.min(n - start);
+            let (top, bottom) = rest.split_at_row_mut(len);
+            out.push((start, top));
+            rest = bottom;
+            start += len;
+        }
+        out
+    };
+    chunks.into_par_iter().for_each(|(start, wc)| {
+        let len = wc.nrows();
+        matmul(wc, Accum::Add, v.subrows(start, len), c, -1.0, Par::Seq);
+    });
+}
+
+/// The basis workspace: `V` with room for `cap` columns of length `n`.
+struct Basis<'a> {
+    v: Mat<f64>,
+    mass: &'a [f64],
+}
+
+impl Basis<'_> {
+    /// Projects `w` (n x b) twice against `V[:, 0..j]`; returns the summed coefficients (j x b).
+    fn project_block(&self, j: usize, w: MatMut<'_, f64>) -> Mat<f64> {
+        let b = w.ncols();
+        let n = w.nrows();
+        let mut w = w;
+        let mut coef = Mat::<f64>::zeros(j, b);
+        if j == 0 {
+            return coef;
+        }
+        let vj = self.v.as_ref().subcols(0, j);
+        let mut mw = Mat::<f64>::zeros(n, b);
+        let mut c = Mat::<f64>::zeros(j, b);
+        for _ in 0..2 {
+            for col in 0..b {
+                let src = w.as_ref().col(col);
+                let dst = mw.col_as_slice_mut(col);
+                for i in 0..n {
+                    dst[i] = self.mass[i] * src[i];
+                }
+            }
+            gemm_tn(vj, mw.as_ref(), c.as_mut());
+            gemm_nn_sub(vj, c.as_ref(), w.rb_mut());
+            coef += &c;
+        }
+        coef
+    }
+
+    /// Orthonormalises the block `w` (already projected against `V[:, 0..j]`, with coefficients
+    /// `coef`) in place; returns the triangular factor `R` (b x b). Columns that lose more than
+    /// three digits get one more projection; vanished columns become random vectors.
+    fn orthonormalize_block(
+        &self,
+        j: usize,
+        w: &mut Mat<f64>,
+        coef: &mut Mat<f64>,
+        orig: &[f64],
+        rng: &mut ChaCha8Rng,
+    ) -> Mat<f64> {
+        let n = w.nrows();
+        let b = w.ncols();
+        let m = self.mass;
+        let mut r = Mat::<f64>::zeros(b, b);
+        for c in 0..b {
+            let (done, mut rest) = w.as_mut().split_at_col_mut(c);
+            let done = done.rb();
+            let wc = rest.rb_mut().col_mut(0).try_as_col_major_mut().unwrap().as_slice_mut();
+            for _ in 0..2 {
+                for q in 0..c {
+                    let qv = done.col(q).try_as_col_major().unwrap().as_slice();
+                    let rr = mdot(m, qv, wc);
+                    axpy(wc, rr, qv);
+                    r[(q, c)] += rr;
+                }
+            }
+            let mut nrm = mdot(m, wc, wc).sqrt();
+            let reference = orig[c];
+            if nrm < 1e-3 * reference && nrm > 1e-13 * reference {
+                // DGKS: heavy cancellation, so once more against everything, vector by vector.
+                DGKS_COUNT.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+                for q in 0..j {
+                    let qv = self.v.col_as_slice(q);
+                    let rr = mdot(m, qv, wc);
+                    axpy(wc, rr, qv);
+                    coef[(q, c)] += rr;
+                }
+                for q in 0..c {
+                    let qv = done.col(q).try_as_col_major().unwrap().as_slice();
+                    let rr = mdot(m, qv, wc);
+                    axpy(wc, rr, qv);
+                    r[(q, c)] += rr;
+                }
+                nrm = mdot(m, wc, wc).sqrt();
+            }
+            if !(nrm > 1e-12 * reference) || !nrm.is_finite() {
+                // The Krylov space is exhausted in this direction: continue with a random vector
+                // orthogonal to everything so far (its coupling coefficient is zero).
+                for x in wc.iter_mut() {
+                    *x = rng.random::<f64>() - 0.5;
+                }
+                for _ in 0..2 {
+                    for q in 0..j {
+                        let qv = self.v.col_as_slice(q);
+                        let rr = mdot(m, qv, wc);
+                        axpy(wc, rr, qv);
+                    }
+                    for q in 0..c {
+                        let qv = done.col(q).try_as_col_major().unwrap().as_slice();
+                        let rr = mdot(m, qv, wc);
+                        axpy(wc, rr, qv);
+                    }
+                }
+                let s = 1.0 / mdot(m, wc, wc).sqrt();
+                wc.iter_mut().for_each(|x| *x *= s);
+                r[(c, c)] = 0.0;
+            } else {
+                let s = 1.0 / nrm;
+                wc.iter_mut().for_each(|x| *x *= s);
+                r[(c, c)] = nrm;
+            }
+            let _ = n;
+        }
+        r
+    }
+}
+
+/// Block shift-invert Lanczos with thick (Krylov-Schur) restart.
+fn lanczos(
+    lb: &LaplaceBeltrami,
+    k: usize,
+    sigma: f64,
+    b: usize,
+    m_max: usize,
+    opts: &EigenOptions,
+) -> Result<EigenPairs, SpectralError> {
+    let n = lb.n();
+    let mass = &lb.mass[..];
+    // K = L - sigma M (the diagonal of L is always stored: every vertex has a triangle).
+    let mut kmat = lb.stiffness.clone();
+    {
+        let cp = kmat.symbolic().col_ptr().to_vec();
+        let ri = kmat.symbolic().row_idx().to_vec();
+        let vals = kmat.val_mut();
+        for j in 0..n {
+            for p in cp[j]..cp[j + 1] {
+                if ri[p] == j {
+                    vals[p] -= sigma * mass[j];
+                }
+            }
+        }
+    }
+    let llt = Factor::new(kmat.as_ref(), sigma)?;
+    drop(kmat);
+    let l1 = norm1(lb);
+    let trace = std::env::var_os("NONRIGID_EIGEN_TRACE").is_some();
+    let t_start = std::time::Instant::now();
+    let (mut t_solve, mut t_orth) = (0.0f64, 0.0f64);
+    if trace {
+        eprintln!("eigen: factor {:.3} s", t_start.elapsed().as_secs_f64());
+    }
+
+    let cap = m_max + b;
+    let mut basis = Basis {
+        v: Mat::<f64>::zeros(n, cap),
+        mass,
+    };
+    let mut h = Mat::<f64>::zeros(cap, cap);
+    let mut rng = ChaCha8Rng::seed_from_u64(opts.seed);
+
+    // Start block: uniform random, M-orthonormalised.
+    let mut w = Mat::<f64>::from_fn(n, b, |_, _| rng.random::<f64>() - 0.5);
+    {
+        let mut coef = Mat::<f64>::zeros(0, b);
+        let orig: Vec<f64> = (0..b)
+            .map(|c| mdot(mass, w.col_as_slice(c), w.col_as_slice(c)).sqrt())
+            .collect();
+        basis.orthonormalize_block(0, &mut w, &mut coef, &orig, &mut rng);
+        basis.v.as_mut().subcols_mut(0, b).copy_from(&w);
+    }
+    let mut known = 0usize;
+    let mut restarts = 0usize;
+    // Rayleigh-Ritz checkpoints between restarts: every `check_every` new columns once the basis
+    // holds k + b.
+    let check_every = (k / 4).max(b);
+    let mut next_check = k + b;
+
+    loop {
+        // Expand the active block V[:, known..known+b].
+        while known + b <= m_max {
+            let x = basis.v.as_ref().subcols(known, b);
+            for c in 0..b {
+                let src = x.col(c);
+                let dst = w.col_as_slice_mut(c);
+                for i in 0..n {
+                    dst[i] = mass[i] * src[i];
+                }
+            }
+            let t0 = std::time::Instant::now();
+            llt.solve(w.as_mut());
+            t_solve += t0.elapsed().as_secs_f64();
+            let t0 = std::time::Instant::now();
+            let orig: Vec<f64> = (0..b)
+                .map(|c| mdot(mass, w.col_as_slice(c), w.col_as_slice(c)).sqrt())
+                .collect();
+            let mut coef = basis.project_block(known + b, w.as_mut());
+            let r = basis.orthonormalize_block(known + b, &mut w, &mut coef, &orig, &mut rng);
+            h.as_mut()
+                .submatrix_mut(0, known, known + b, b)
+                .copy_from(&coef);
+            h.as_mut()
+                .submatrix_mut(known + b, known, b, b)
+                .copy_from(&r);
+            basis
+                .v
+                .as_mut()
+                .subcols_mut(known + b, b)
+                .copy_from(&w);
+            known += b;
+            t_orth += t0.elapsed().as_secs_f64();
+            if known >= next_check && known + b <= m_max {
+                next_check = known + check_every;
+                let t0 = std::time::Instant::now();
+                let r = try_finish(lb, &basis, &h, known, b, k, sigma, l1, opts, false)?;
+                if trace {
+                    eprintln!(
+                        "eigen: check at {known} took {:.3} s (total {:.3}, solve {t_solve:.3}, orth {t_orth:.3}), done {}",
+                        t0.elapsed().as_secs_f64(),
+                        t_start.elapsed().as_secs_f64(),
+                        r.is_some()
+                    );
+                }
+                if let Some(done) = r {
+                    return Ok(finish(done, lb, sigma, restarts));
+                }
+            }
+        }
+        // Basis full: Rayleigh-Ritz, check, thick restart.
+        if trace {
+            eprintln!(
+                "eigen: restart {restarts} at {:.3} s (solve {t_solve:.3}, orth {t_orth:.3}, dgks {})",
+                t_start.elapsed().as_secs_f64(),
+                DGKS_COUNT.load(std::sync::atomic::Ordering::Relaxed)
+            );
+        }
+        let keep = (k + (known - k) / 2).min(known - b).max(k);
+        match restart(lb, &mut basis, &mut h, known, b, k, keep, sigma, l1, opts)? {
+            Some(done) => return Ok(finish(done, lb, sigma, restarts)),
+            None => {
+                restarts += 1;
+                if restarts > opts.max_restarts {
+                    let (_, _, _, res) = ritz(&basis, &h, known, b, k, sigma, lb, l1, true);
+                    let res = res.unwrap_or_default();
+                    let max_residual = res.iter().fold(0.0, |a: f64, &b| a.max(b));
+                    return Err(SpectralError::NotConverged {
+                        converged: res.iter().filter(|&&r| r <= opts.tol).count(),
+                        wanted: k,
+                        tol: opts.tol,
+                        restarts: opts.max_restarts,
+                        max_residual,
+                    });
+                }
+                known = keep;
+                next_check = known + check_every;
+            }
+        }
+    }
+}
+
+/// Converged result before packaging: eigenvalues, vectors (n x k), residuals.
+struct Done {
+    values: Vec<f64>,
+    x: Mat<f64>,
+    residuals: Vec<f64>,
+}
+
+/// Rayleigh-Ritz on `V[:, 0..known]`: returns (theta descending, Y (known x known, columns in the
+/// same order), estimates for the first k, true residuals of the first k if `with_true`).
+#[allow(clippy::too_many_arguments, clippy::type_complexity)]
+fn ritz(
+    basis: &Basis<'_>,
+    h: &Mat<f64>,
+    known: usize,
+    b: usize,
+    k: usize,
+    sigma: f64,
+    lb: &LaplaceBeltrami,
+    l1: f64,
+    with_true: bool,
+) -> (Vec<f64>, Mat<f64>, Vec<f64>, Option<Vec<f64>>) {
+    let hk = h.as_ref().submatrix(0, 0, known, known);
+    let sym = Mat::<f64>::from_fn(known, known, |i, j| 0.5 * (hk[(i, j)] + hk[(j, i)]));
+    let evd = match sym.as_ref().self_adjoint_eigen(Side::Lower) {
+        Ok(e) => e,
+        Err(_) => {
+            return (vec![], Mat::zeros(known, 0), vec![f64::INFINITY; k], None);
+        }
+    };
+    let (u, s) = (evd.U(), evd.S());
+    // Descending theta.
+    let theta: Vec<f64> = (0..known).rev().map(|i| s[i]).collect();
+    let y = Mat::<f64>::from_fn(known, known, |i, j| u[(i, known - 1 - j)]);
+    let bmat = h.as_ref().submatrix(known, 0, b, known);
+    let mut by = Mat::<f64>::zeros(b, k);
+    matmul(
+        by.as_mut(),
+        Accum::Replace,
+        bmat,
+        y.as_ref().subcols(0, k),
+        1.0,
+        Par::Seq,
+    );
+    let est: Vec<f64> = (0..k)
+        .map(|c| {
+            let nrm = (0..b).map(|i| by[(i, c)].powi(2)).sum::<f64>().sqrt();
+            nrm / theta[c].abs()
+        })
+        .collect();
+    let res = with_true.then(|| {
+        let x = ritz_vectors(basis, &y, known, k);
+        let lam: Vec<f64> = theta[..k].iter().map(|t| sigma + 1.0 / t).collect();
+        true_residuals(lb, x.as_ref(), &lam, l1)
+    });
+    (theta, y, est, res)
+}
+
+fn ritz_vectors(basis: &Basis<'_>, y: &Mat<f64>, known: usize, p: usize) -> Mat<f64> {
+    let mut x = Mat::<f64>::zeros(basis.v.nrows(), p);
+    matmul(
+        x.as_mut(),
+        Accum::Replace,
+        basis.v.as_ref().subcols(0, known),
+        y.as_ref().subcols(0, p),
+        1.0,
+        Par::rayon(0),
+    );
+    x
+}
+
+/// A checkpoint between restarts: when the estimates say so, compute true residuals.
+#[allow(clippy::too_many_arguments)]
+fn try_finish(
+    lb: &LaplaceBeltrami,
+    basis: &Basis<'_>,
+    h: &Mat<f64>,
+    known: usize,
+    b: usize,
+    k: usize,
+    sigma: f64,
+    l1: f64,
+    opts: &EigenOptions,
+    _force: bool,
+) -> Result<Option<Done>, SpectralError> {
+    let (theta, y, est, _) = ritz(basis, h, known, b, k, sigma, lb, l1, false);
+    if theta.len() < k || theta[..k].iter().any(|&t| !(t > 0.0)) {
+        return Ok(None);
+    }
+    if est.iter().any(|&e| !(e <= opts.tol)) {
+        return Ok(None);
+    }
+    let x = ritz_vectors(basis, &y, known, k);
+    let lam: Vec<f64> = theta[..k].iter().map(|t| sigma + 1.0 / t).collect();
+    let res = true_residuals(lb, x.as_ref(), &lam, l1);
+    if res.iter().all(|&r| r <= opts.tol) {
+        return Ok(Some(Done {
+            values: lam,
+            x,
+            residuals: res,
+        }));
+    }
+    Ok(None)
+}
+
+/// Rayleigh-Ritz on the full basis, convergence check, and the thick restart keeping `keep`
+/// Ritz vectors plus the residual block.
+#[allow(clippy::too_many_arguments)]
+fn restart(
+    lb: &LaplaceBeltrami,
+    basis: &mut Basis<'_>,
+    h: &mut Mat<f64>,
+    known: usize,
+    b: usize,
+    k: usize,
+    keep: usize,
+    sigma: f64,
+    l1: f64,
+    opts: &EigenOptions,
+) -> Result<Option<Done>, SpectralError> {
+    let (theta, y, _est, _) = ritz(basis, h, known, b, k, sigma, lb, l1, false);
+    if theta.len() < known {
+        return Err(SpectralError::DenseEigen(
+            "Rayleigh-Ritz eigendecomposition failed".into(),
+        ));
+    }
+    let xk = ritz_vectors(basis, &y, known, keep);
+    if theta[..k].iter().all(|&t| t > 0.0) {
+        let lam: Vec<f64> = theta[..k].iter().map(|t| sigma + 1.0 / t).collect();
+        let res = true_residuals(lb, xk.as_ref().subcols(0, k), &lam, l1);
+        if res.iter().all(|&r| r <= opts.tol) {
+            return Ok(Some(Done {
+                values: lam,
+                x: xk.as_ref().subcols(0, k).to_owned(),
+                residuals: res,
+            }));
+        }
+    }
+    // Coupling of the residual block to the kept Ritz vectors.
+    let bmat = h.as_ref().submatrix(known, 0, b, known).to_owned();
+    let mut by = Mat::<f64>::zeros(b, keep);
+    matmul(
+        by.as_mut(),
+        Accum::Replace,
+        bmat.as_ref(),
+        y.as_ref().subcols(0, keep),
+        1.0,
+        Par::Seq,
+    );
+    let resid = basis.v.as_ref().subcols(known, b).to_owned();
+    basis.v.as_mut().subcols_mut(0, keep).copy_from(&xk);
+    basis.v.as_mut().subcols_mut(keep, b).copy_from(&resid);
+    h.fill(0.0);
+    for i in 0..keep {
+        h[(i, i)] = theta[i];
+    }
+    h.as_mut().submatrix_mut(keep, 0, b, keep).copy_from(&by);
+    h.as_mut()
+        .submatrix_mut(0, keep, keep, b)
+        .copy_from(by.transpose());
+    Ok(None)
+}
+
+fn finish(done: Done, lb: &LaplaceBeltrami, sigma: f64, restarts: usize) -> EigenPairs {
+    let n = lb.n();
+    let k = done.values.len();
+    // Ascending lambda = descending theta already; sort defensively (stable).
+    let mut order: Vec<usize> = (0..k).collect();
+    order.sort_by(|&a, &b| done.values[a].total_cmp(&done.values[b]));
+    let values: Vec<f64> = order.iter().map(|&i| done.values[i]).collect();
+    let residuals: Vec<f64> = order.iter().map(|&i| done.residuals[i]).collect();
+    let mut vectors = Vec::with_capacity(n * k);
+    for &i in &order {
+        vectors.extend_from_slice(done.x.col_as_slice(i));
+    }
+    fix_signs(&mut vectors, n);
+    let max_residual = residuals.iter().fold(0.0, |a: f64, &b| a.max(b));
+    EigenPairs {
+        values,
+        vectors,
+        n,
+        mass: lb.mass.clone(),
+        residuals,
+        max_residual,
+        sigma,
+        restarts,
+        method: "lanczos".into(),
+        warnings: Vec::new(),
+    }
+}
