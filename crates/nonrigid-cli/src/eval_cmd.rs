@@ -116,12 +116,10 @@ pub fn run(args: EvalArgs) -> anyhow::Result<()> {
     for (k, path) in args.runs.iter().enumerate() {
         let m = DistMatrix::read_as(path, format).map_err(wrap)?;
         m.expect_size(labels.names.len(), path).map_err(wrap)?;
-        let name = args
-            .names
-            .get(k)
-            .cloned()
-            .unwrap_or_else(|| run_name(path));
-        runs.push((name, evaluate(&m, &labels.class_of, &labels.class_names)));
+        let name = args.names.get(k).cloned().unwrap_or_else(|| run_name(path));
+        let mut ev = evaluate(&m, &labels.class_of, &labels.class_names);
+        ev.set_model_names(&labels.names);
+        runs.push((name, ev));
     }
     print!("{}", text_table(&runs, avg));
     if args.per_class {

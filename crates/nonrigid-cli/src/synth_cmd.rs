@@ -52,7 +52,9 @@ pub fn run(args: SynthArgs) -> anyhow::Result<()> {
         ProgressBar::hidden()
     } else {
         let b = ProgressBar::new(total);
-        if let Ok(style) = ProgressStyle::with_template("{bar:40} {pos}/{len} meshes {elapsed} (eta {eta})") {
+        if let Ok(style) =
+            ProgressStyle::with_template("{bar:40} {pos}/{len} meshes {elapsed} (eta {eta})")
+        {
             b.set_style(style);
         }
         b

@@ -160,10 +160,10 @@ pub fn run_track(a: TrackArgs) -> anyhow::Result<()> {
 /// Runs `nonrigid describe`.
 pub fn run_describe(a: DescribeArgs) -> anyhow::Result<()> {
     let cache = cache_of(a.cache);
-    let descs = nonrigid_track::describe(&a.run, &a.meshes, a.db.as_deref(), &cache, a.seed, a.quiet)
-        .map_err(wrap)?;
-    std::fs::create_dir_all(&a.out)
-        .map_err(|e| anyhow::anyhow!("{}: {e}", a.out.display()))?;
+    let descs =
+        nonrigid_track::describe(&a.run, &a.meshes, a.db.as_deref(), &cache, a.seed, a.quiet)
+            .map_err(wrap)?;
+    std::fs::create_dir_all(&a.out).map_err(|e| anyhow::anyhow!("{}: {e}", a.out.display()))?;
     for (mesh, d) in a.meshes.iter().zip(descs) {
         let name = mesh
             .file_name()
@@ -187,7 +187,12 @@ pub fn run_describe(a: DescribeArgs) -> anyhow::Result<()> {
         nonrigid_mesh::cache::write_atomic(&path, &bytes)
             .map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
         if !a.quiet {
-            eprintln!("{} -> {} ({} values)", mesh.display(), path.display(), d.len());
+            eprintln!(
+                "{} -> {} ({} values)",
+                mesh.display(),
+                path.display(),
+                d.len()
+            );
         }
     }
     Ok(())

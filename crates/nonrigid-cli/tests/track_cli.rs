@@ -65,8 +65,12 @@ fn runs_lists_all_paper_runs_and_baselines() {
     assert_eq!(text.lines().count(), 40, "{text}");
     let snu = text.lines().find(|l| l.starts_with("SNU_1 ")).unwrap();
     assert!(snu.contains("implemented") && snu.contains("5.1"));
-    assert!(text.lines().any(|l| l.starts_with("HAPT_run1 ") && l.contains("not yet")));
-    assert!(text.lines().any(|l| l.starts_with("D2 ") && l.contains("baseline")));
+    assert!(text
+        .lines()
+        .any(|l| l.starts_with("HAPT_run1 ") && l.contains("not yet")));
+    assert!(text
+        .lines()
+        .any(|l| l.starts_with("D2 ") && l.contains("baseline")));
 }
 
 #[test]
@@ -75,14 +79,22 @@ fn track_matrix_and_describe() {
     let out = TempDir::new();
     write_db(db.path());
     let o = nonrigid()
-        .args(["track", "--runs", "SNU_2,D2", "--quiet", "--jobs", "2", "--db"])
+        .args([
+            "track", "--runs", "SNU_2,D2", "--quiet", "--jobs", "2", "--db",
+        ])
         .arg(db.path())
         .arg("--out")
         .arg(out.path())
         .output()
         .unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    for f in ["SNU_2.matrix", "D2.matrix", "report.html", "table.md", "results.json"] {
+    for f in [
+        "SNU_2.matrix",
+        "D2.matrix",
+        "report.html",
+        "table.md",
+        "results.json",
+    ] {
         assert!(out.path().join(f).is_file(), "{f} missing");
     }
     let m = std::fs::read_to_string(out.path().join("D2.matrix")).unwrap();
@@ -131,7 +143,10 @@ fn corrupt_mesh_exits_2_naming_the_file() {
         .unwrap();
     assert_eq!(o.status.code(), Some(2));
     let err = String::from_utf8_lossy(&o.stderr);
-    assert!(err.starts_with("error: ") && err.contains("T2.off"), "{err}");
+    assert!(
+        err.starts_with("error: ") && err.contains("T2.off"),
+        "{err}"
+    );
     let o = nonrigid()
         .args(["track", "--runs", "D2", "--quiet", "--skip-bad", "--db"])
         .arg(db.path())

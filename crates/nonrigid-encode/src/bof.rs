@@ -39,7 +39,7 @@ pub fn hard(codebook: &Features, x: &Features, norm: Norm) -> Result<Vec<f32>> {
 /// Soft (Gaussian kernel, bandwidth `sigma`) histogram, then `norm`.
 pub fn soft(codebook: &Features, x: &Features, sigma: f64, norm: Norm) -> Result<Vec<f32>> {
     check(codebook, x)?;
-    if !(sigma > 0.0) {
+    if sigma.is_nan() || sigma <= 0.0 {
         return Err(crate::error::invalid("sigma", "must be > 0"));
     }
     let k = codebook.rows();

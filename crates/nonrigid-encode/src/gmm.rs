@@ -126,6 +126,9 @@ impl Posteriors {
     }
 }
 
+/// One row block's posteriors: per-row counts, components, weights, log-densities.
+type BlockPost = (Vec<usize>, Vec<u32>, Vec<f64>, Vec<f64>);
+
 /// Per-model constants of the E-step, derived from the parameters (not serialised).
 struct Prepared {
     /// Row-major `k x 2d`: `[-1/(2 var), (mu - centre)/var]` in f32.
@@ -163,7 +166,7 @@ impl Gmm {
         if p.k == 0 {
             return Err(crate::error::invalid("k", "must be positive"));
         }
-        if !(p.variance_floor > 0.0) {
+        if p.variance_floor.is_nan() || p.variance_floor <= 0.0 {
             return Err(crate::error::invalid("variance_floor", "must be > 0"));
         }
         check_fit_input(x, "GMM training data", p.k.max(2))?;
@@ -311,7 +314,7 @@ impl Gmm {
         let n = x.rows();
         let centre32: Vec<f32> = self.centre.iter().map(|&v| v as f32).collect();
         let unit = 4.0 * (2.0 * d as f32 + 3.0) * f32::EPSILON;
-        let blocks: Vec<(Vec<usize>, Vec<u32>, Vec<f64>, Vec<f64>)> = (0..n.div_ceil(BLOCK))
+        let blocks: Vec<BlockPost> = (0..n.div_ceil(BLOCK))
             .into_par_iter()
             .map(|b| {
                 let lo = b * BLOCK;

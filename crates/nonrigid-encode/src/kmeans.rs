@@ -72,7 +72,7 @@ impl KMeans {
         if p.restarts == 0 {
             return Err(crate::error::invalid("restarts", "must be positive"));
         }
-        if !(p.tolerance >= 0.0) {
+        if p.tolerance.is_nan() || p.tolerance < 0.0 {
             return Err(crate::error::invalid("tolerance", "must be >= 0"));
         }
         check_fit_input(x, "k-means training data", p.k)?;

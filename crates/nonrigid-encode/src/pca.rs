@@ -239,7 +239,7 @@ impl KernelPca {
             ));
         }
         if let Kernel::Rbf { gamma } = kernel {
-            if !(gamma > 0.0) {
+            if gamma.is_nan() || gamma <= 0.0 {
                 return Err(crate::error::invalid("gamma", "must be > 0"));
             }
         }

@@ -276,7 +276,7 @@ fn set_unit(dst: &mut [f32], src: &[f32]) -> bool {
 }
 
 fn check_sparse_params(p: &SparseParams) -> Result<()> {
-    if !(p.lambda1 >= 0.0) || !(p.lambda2 >= 0.0) {
+    if p.lambda1.is_nan() || p.lambda2.is_nan() || p.lambda1 < 0.0 || p.lambda2 < 0.0 {
         return Err(crate::error::invalid("lambda1, lambda2", "must be >= 0"));
     }
     if p.lambda2 == 0.0 && p.lambda1 == 0.0 {
@@ -356,11 +356,10 @@ mod tests {
     /// Elastic-net KKT: r_j = d_j^T (y - D a) - lambda2 a_j equals lambda1 sign(a_j) on the
     /// support and lies in [-lambda1, lambda1] off it.
     fn check_kkt(dict: &Dictionary, y: &[f32], a: &[f32], p: &SparseParams, tol: f64) {
-        let m = y.len();
         let mut res: Vec<f64> = y.iter().map(|&v| v as f64).collect();
         for (j, &aj) in a.iter().enumerate() {
-            for t in 0..m {
-                res[t] -= aj as f64 * dict.atoms.row(j)[t] as f64;
+            for (r, &dv) in res.iter_mut().zip(dict.atoms.row(j)) {
+                *r -= aj as f64 * dv as f64;
             }
         }
         for (j, &aj) in a.iter().enumerate() {

@@ -52,7 +52,7 @@ impl SuperVectorParams {
 /// Soft super vector of `x`, `(dim + 1) * k` values (block k = `[s sqrt(p_k), residual_k]`).
 pub fn encode(g: &Gmm, x: &Features, p: &SuperVectorParams) -> Result<Vec<f32>> {
     check_encode_input(g, x, "super-vector features")?;
-    if !(p.s >= 0.0) || !(p.eps > 0.0) {
+    if p.s.is_nan() || p.eps.is_nan() || p.s < 0.0 || p.eps <= 0.0 {
         return Err(crate::error::invalid("s, eps", "need s >= 0 and eps > 0"));
     }
     let post = g.posteriors(x)?;

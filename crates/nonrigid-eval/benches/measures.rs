@@ -21,7 +21,12 @@ fn bench(c: &mut Criterion) {
     let mut data = vec![0.0; n * n];
     for i in 0..n {
         for j in 0..i {
-            let v: f64 = rng.random::<f64>() + if class_of[i] == class_of[j] { -0.3 } else { 0.0 };
+            let v: f64 = rng.random::<f64>()
+                + if class_of[i] == class_of[j] {
+                    -0.3
+                } else {
+                    0.0
+                };
             data[i * n + j] = v;
             data[j * n + i] = v;
         }

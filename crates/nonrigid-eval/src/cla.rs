@@ -128,9 +128,7 @@ impl Classification {
                     cla_err(
                         path,
                         last_line,
-                        format!(
-                            "class '{name}' declares {count} models, the file ends after {k}"
-                        ),
+                        format!("class '{name}' declares {count} models, the file ends after {k}"),
                     )
                 })?;
                 if toks.len() != 1 {

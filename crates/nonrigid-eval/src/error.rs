@@ -91,5 +91,17 @@ pub(crate) fn write_atomic(path: &std::path::Path, bytes: &[u8]) -> Result<()> {
     tmp.write_all(bytes).map_err(|e| EvalError::io(path, e))?;
     tmp.persist(path)
         .map_err(|e| EvalError::io(path, e.error))?;
+    readable(path)
+}
+
+/// Gives a file written through a temporary file the usual `rw-r--r--` mode (temporary files
+/// are created owner-only).
+pub(crate) fn readable(path: &std::path::Path) -> Result<()> {
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::PermissionsExt;
+        std::fs::set_permissions(path, std::fs::Permissions::from_mode(0o644))
+            .map_err(|e| EvalError::io(path, e))?;
+    }
     Ok(())
 }

@@ -18,6 +18,15 @@
 //! assert_eq!(ev.micro.unwrap().ft, 1.0);
 //! ```
 //!
+//! Conventions, and where they come from:
+//! - rows follow the SHREC convention by default (row k = the model with the k-th smallest id,
+//!   [`RowOrder::Id`]); [`RowOrder::Cla`] is psbTable's (rows in `.cla` order);
+//! - ties rank by lower row index and the query is left out of its own list (psbTable);
+//! - classes of two or fewer models and the class `misc` are not averaged (psbTable);
+//! - PR samples below a query's first recall point (1/(|C|-1)) are undefined and skipped in
+//!   averages (psbPlot); `results.json` writes them as `null`;
+//! - charts use an embedded Noto Sans (crate `ttf-noto-sans`, Apache-2.0), never system fonts.
+//!
 //! Modules: [`cla`] (the `.cla` format), [`matrix`] (matrix files), [`order`] (which row is which
 //! model), [`measures`] (the five measures), [`pr`] (PR curves), [`report`] (tables and
 //! `results.json`), [`plots`] (charts), [`dataset`] (a database folder and its classification).

@@ -125,6 +125,13 @@ impl DistMatrix {
 
     /// Parses file contents; `path` names the source in errors.
     pub fn from_bytes(bytes: &[u8], format: MatrixFormat, path: &Path) -> Result<DistMatrix> {
+        // Some editors start text with a UTF-8 byte-order mark; it is not part of the numbers.
+        let bytes = match format {
+            MatrixFormat::Auto | MatrixFormat::Text => {
+                bytes.strip_prefix(b"\xEF\xBB\xBF").unwrap_or(bytes)
+            }
+            _ => bytes,
+        };
         let format = match format {
             MatrixFormat::Auto => {
                 if bytes.starts_with(b"\x93NUMPY") {
@@ -183,7 +190,8 @@ impl DistMatrix {
 }
 
 fn parse_text(bytes: &[u8], path: &Path) -> Result<DistMatrix> {
-    let text = std::str::from_utf8(bytes).map_err(|e| merr(path, format!("not UTF-8 text: {e}")))?;
+    let text =
+        std::str::from_utf8(bytes).map_err(|e| merr(path, format!("not UTF-8 text: {e}")))?;
     let mut rows: Vec<(usize, Vec<f64>)> = Vec::new();
     for (ln, line) in text.lines().enumerate() {
         let toks: Vec<&str> = line.split_whitespace().collect();

@@ -82,6 +82,9 @@ impl Measures {
 /// Results for one query (one matrix row).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct ModelResult {
+    /// Model id, when the caller gave names ([`Evaluation::set_model_names`]).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub name: Option<String>,
     /// Class index.
     pub class: usize,
     /// Whether this model takes part in the averages (class larger than [`CUTOFF`], not `misc`).
@@ -148,6 +151,13 @@ pub enum Averaging {
 }
 
 impl Evaluation {
+    /// Names the models (row order), so `results.json` lists each model's id with its measures.
+    pub fn set_model_names(&mut self, names: &[String]) {
+        for (r, n) in self.per_model.iter_mut().zip(names) {
+            r.name = Some(n.clone());
+        }
+    }
+
     /// The chosen average of the measures.
     pub fn average(&self, a: Averaging) -> Option<Measures> {
         match a {
@@ -189,15 +199,32 @@ pub fn is_counted(name: &str, size: usize) -> bool {
     size > CUTOFF && name != MISC_CLASS
 }
 
-/// Sort key of an entry: the value (with -0 folded into +0, so they tie as psbTable's `==` does)
-/// then the row index.
+/// Sort key of entry (value, row): psbTable's order (ascending value, ties by lower row) as one
+/// unsigned integer. The value's bits are mapped so unsigned order is `f64::total_cmp` order,
+/// after folding -0 into +0 so the two tie as psbTable's `==` has it.
 #[inline]
-fn key_less(a: (f64, usize), b: (f64, usize)) -> bool {
-    match a.0.total_cmp(&b.0) {
-        std::cmp::Ordering::Less => true,
-        std::cmp::Ordering::Greater => false,
-        std::cmp::Ordering::Equal => a.1 < b.1,
+fn order_key(v: f64, j: usize) -> u128 {
+    let b = (v + 0.0).to_bits();
+    let k = if b >> 63 == 1 { !b } else { b | (1 << 63) };
+    ((k as u128) << 64) | j as u128
+}
+
+/// Number of entries of the sorted slice `rel` below `key`: a branch-free binary search (the
+/// hot loop of the whole evaluation, run N times per query).
+#[inline]
+fn count_below(rel: &[u128], key: u128) -> usize {
+    if rel.is_empty() {
+        return 0;
     }
+    let mut base = 0usize;
+    let mut size = rel.len();
+    while size > 1 {
+        let half = size / 2;
+        let mid = base + half;
+        base = if rel[mid] < key { mid } else { base };
+        size -= half;
+    }
+    base + (rel[base] < key) as usize
 }
 
 /// The 1-based ranks, among the other N - 1 models, of the members of q's class (q excluded),
@@ -205,33 +232,32 @@ fn key_less(a: (f64, usize), b: (f64, usize)) -> bool {
 fn relevant_ranks(
     row: &[f64],
     q: usize,
-    class_of: &[usize],
     members: &[usize],
-    rel: &mut Vec<(f64, usize)>,
+    rel: &mut Vec<u128>,
     counts: &mut Vec<usize>,
     ranks: &mut Vec<usize>,
 ) {
-    let c = class_of[q];
     rel.clear();
     rel.extend(
         members
             .iter()
             .filter(|&&j| j != q)
-            .map(|&j| (row[j] + 0.0, j)),
+            .map(|&j| order_key(row[j], j)),
     );
-    rel.sort_unstable_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+    rel.sort_unstable();
     let m = rel.len();
     counts.clear();
     counts.resize(m + 1, 0);
-    for (j, (&v, &cj)) in row.iter().zip(class_of).enumerate() {
-        if cj == c {
-            continue;
-        }
-        let key = (v + 0.0, j);
-        // Number of relevant items ranked before this one.
-        let pos = rel.partition_point(|&r| key_less(r, key));
-        counts[pos] += 1;
+    // Every entry, relevant or not, is placed among the relevant keys; no class test in the
+    // loop. A relevant key k lands at its own position k and q somewhere: both are taken out
+    // below, leaving counts[p] = number of other-class models between relevant p-1 and p.
+    for (j, &v) in row.iter().enumerate() {
+        counts[count_below(rel, order_key(v, j))] += 1;
     }
+    for c in counts.iter_mut().take(m) {
+        *c -= 1;
+    }
+    counts[count_below(rel, order_key(row[q], q))] -= 1;
     ranks.clear();
     let mut before = 0;
     for (k, &cnt) in counts.iter().take(m).enumerate() {
@@ -319,7 +345,7 @@ pub fn try_evaluate(
             || (Vec::new(), Vec::new(), Vec::new()),
             |(rel, counts, ranks), q| {
                 let c = class_of[q];
-                relevant_ranks(matrix.row(q), q, class_of, &members[c], rel, counts, ranks);
+                relevant_ranks(matrix.row(q), q, &members[c], rel, counts, ranks);
                 let (measures, pr) = if ranks.is_empty() {
                     (None, [None; SAMPLES])
                 } else {
@@ -327,6 +353,7 @@ pub fn try_evaluate(
                     (Some(m), pr)
                 };
                 ModelResult {
+                    name: None,
                     class: c,
                     counted: counted_class[c],
                     measures,

@@ -15,7 +15,7 @@ use std::path::Path;
 use std::sync::Once;
 
 /// Chart size in pixels (width, height).
-pub const SIZE: (u32, u32) = (900, 600);
+pub const SIZE: (u32, u32) = (1000, 600);
 const FONT: &str = "sans-serif";
 
 fn register_font() {
@@ -23,11 +23,7 @@ fn register_font() {
     ONCE.call_once(|| {
         // The bytes are a valid TrueType font; a failure would leave text undrawn, which the
         // backend then reports as an error for the chart.
-        let _ = plotters::style::register_font(
-            FONT,
-            FontStyle::Normal,
-            ttf_noto_sans::REGULAR,
-        );
+        let _ = plotters::style::register_font(FONT, FontStyle::Normal, ttf_noto_sans::REGULAR);
     });
 }
 
@@ -60,6 +56,36 @@ fn color(i: usize) -> RGBColor {
 
 type DrawResult = std::result::Result<(), Box<dyn std::error::Error>>;
 
+/// Splits off a legend panel on the right (sized to the longest run name) and draws one swatch
+/// and name per run in it; returns the area left for the chart. A separate panel keeps the
+/// legend off the data however many runs there are.
+fn legend_panel<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    runs: &[(String, Evaluation)],
+) -> std::result::Result<DrawingArea<DB, Shift>, Box<dyn std::error::Error>>
+where
+    DB::ErrorType: 'static,
+{
+    let longest = runs
+        .iter()
+        .map(|(n, _)| n.chars().count())
+        .max()
+        .unwrap_or(0) as u32;
+    let width = (longest * 8 + 50).clamp(110, 320);
+    let (w, _) = root.dim_in_pixel();
+    let (chart, legend) = root.split_horizontally(w.saturating_sub(width));
+    let style = TextStyle::from((FONT, 14).into_font());
+    for (i, (name, _)) in runs.iter().enumerate() {
+        let y = 60 + 22 * i as i32;
+        legend.draw(&Rectangle::new(
+            [(4, y - 6), (20, y + 6)],
+            color(i).filled(),
+        ))?;
+        legend.draw(&Text::new(name.clone(), (28, y - 8), style.clone()))?;
+    }
+    Ok(chart)
+}
+
 fn draw_pr<DB: DrawingBackend>(
     root: &DrawingArea<DB, Shift>,
     runs: &[(String, Evaluation)],
@@ -69,11 +95,12 @@ where
     DB::ErrorType: 'static,
 {
     root.fill(&WHITE)?;
+    let area = legend_panel(root, runs)?;
     let title = match avg {
         Averaging::Micro => "Precision-recall (micro average)",
         Averaging::Macro => "Precision-recall (macro average)",
     };
-    let mut chart = ChartBuilder::on(root)
+    let mut chart = ChartBuilder::on(&area)
         .caption(title, (FONT, 24))
         .margin(15)
         .x_label_area_size(45)
@@ -83,30 +110,29 @@ where
         .configure_mesh()
         .x_desc("Recall")
         .y_desc("Precision")
+        .light_line_style(RGBColor(235, 235, 235))
         .label_style((FONT, 15))
         .axis_desc_style((FONT, 17))
         .draw()?;
     let r = recalls();
-    for (i, (name, ev)) in runs.iter().enumerate() {
+    for (i, (_, ev)) in runs.iter().enumerate() {
         let c = color(i);
         let pts: Vec<(f64, f64)> = r
             .iter()
             .zip(ev.pr(avg))
             .filter_map(|(&x, y)| y.map(|y| (x, y)))
             .collect();
-        chart
-            .draw_series(LineSeries::new(pts.clone(), c.stroke_width(2)))?
-            .label(name.as_str())
-            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2)));
-        chart.draw_series(pts.into_iter().map(|p| Circle::new(p, 3, c.filled())))?;
+        chart.draw_series(LineSeries::new(pts.clone(), c.stroke_width(2)))?;
+        // Past the 8 base colours, the marker shape tells runs apart.
+        match (i / 8) % 3 {
+            0 => chart.draw_series(pts.into_iter().map(|p| Circle::new(p, 3, c.filled())))?,
+            1 => chart.draw_series(
+                pts.into_iter()
+                    .map(|p| TriangleMarker::new(p, 5, c.filled())),
+            )?,
+            _ => chart.draw_series(pts.into_iter().map(|p| Cross::new(p, 4, c.stroke_width(2))))?,
+        };
     }
-    chart
-        .configure_series_labels()
-        .position(SeriesLabelPosition::LowerLeft)
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .label_font((FONT, 14))
-        .draw()?;
     root.present()?;
     Ok(())
 }
@@ -120,12 +146,13 @@ where
     DB::ErrorType: 'static,
 {
     root.fill(&WHITE)?;
+    let area = legend_panel(root, runs)?;
     let title = match avg {
         Averaging::Micro => "Retrieval measures (micro average)",
         Averaging::Macro => "Retrieval measures (macro average)",
     };
     let groups = Measures::NAMES.len();
-    let mut chart = ChartBuilder::on(root)
+    let mut chart = ChartBuilder::on(&area)
         .caption(title, (FONT, 24))
         .margin(15)
         .x_label_area_size(40)
@@ -136,45 +163,35 @@ where
         .disable_x_mesh()
         .disable_x_axis()
         .y_desc("Score")
+        .light_line_style(RGBColor(235, 235, 235))
         .label_style((FONT, 15))
         .axis_desc_style((FONT, 17))
         .draw()?;
     let k = runs.len().max(1) as f64;
     let bar = 0.8 / k;
-    for (i, (name, ev)) in runs.iter().enumerate() {
+    for (i, (_, ev)) in runs.iter().enumerate() {
         let c = color(i);
         let vals = ev.average(avg).map(|m| m.as_array()).unwrap_or([0.0; 5]);
-        chart
-            .draw_series(vals.iter().enumerate().map(|(g, &v)| {
-                let x0 = g as f64 + 0.1 + i as f64 * bar;
-                Rectangle::new([(x0, 0.0), (x0 + bar * 0.92, v)], c.filled())
-            }))?
-            .label(name.as_str())
-            .legend(move |(x, y)| Rectangle::new([(x, y - 5), (x + 12, y + 5)], c.filled()));
+        chart.draw_series(vals.iter().enumerate().map(|(g, &v)| {
+            let x0 = g as f64 + 0.1 + i as f64 * bar;
+            Rectangle::new([(x0, 0.0), (x0 + bar * 0.92, v)], c.filled())
+        }))?;
     }
     // Group names under the columns, placed in pixels (a float axis has no category ticks).
-    let style = TextStyle::from((FONT, 17).into_font()).pos(plotters::style::text_anchor::Pos::new(
-        plotters::style::text_anchor::HPos::Center,
-        plotters::style::text_anchor::VPos::Top,
-    ));
+    let style =
+        TextStyle::from((FONT, 17).into_font()).pos(plotters::style::text_anchor::Pos::new(
+            plotters::style::text_anchor::HPos::Center,
+            plotters::style::text_anchor::VPos::Top,
+        ));
     for (g, name) in Measures::NAMES.iter().enumerate() {
         let (px, py) = chart.backend_coord(&(g as f64 + 0.5, 0.0));
-        root.draw(&Text::new(name.to_string(), (px, py + 8), style.clone()))?;
+        area.draw(&Text::new(name.to_string(), (px, py + 8), style.clone()))?;
     }
-    chart
-        .configure_series_labels()
-        .position(SeriesLabelPosition::UpperRight)
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .label_font((FONT, 14))
-        .draw()?;
     root.present()?;
     Ok(())
 }
 
-fn svg_with(
-    f: impl Fn(&DrawingArea<SVGBackend<'_>, Shift>) -> DrawResult,
-) -> Result<String> {
+fn svg_with(f: impl Fn(&DrawingArea<SVGBackend<'_>, Shift>) -> DrawResult) -> Result<String> {
     register_font();
     let mut s = String::new();
     {
@@ -202,8 +219,9 @@ fn png_with(
         let root = BitMapBackend::new(tmp.path(), SIZE).into_drawing_area();
         f(&root).map_err(|e| plot_err(path, e))?;
     }
-    tmp.persist(path).map_err(|e| EvalError::io(path, e.error))?;
-    Ok(())
+    tmp.persist(path)
+        .map_err(|e| EvalError::io(path, e.error))?;
+    crate::error::readable(path)
 }
 
 /// The precision-recall chart of all runs (like SHREC'15 Figure 9) as an SVG document.

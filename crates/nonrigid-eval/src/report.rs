@@ -30,7 +30,12 @@ fn header() -> Vec<&'static str> {
 fn aligned(rows: &[Vec<String>]) -> String {
     let cols = rows.iter().map(Vec::len).max().unwrap_or(0);
     let widths: Vec<usize> = (0..cols)
-        .map(|c| rows.iter().map(|r| r.get(c).map_or(0, |s| s.len())).max().unwrap_or(0))
+        .map(|c| {
+            rows.iter()
+                .map(|r| r.get(c).map_or(0, |s| s.len()))
+                .max()
+                .unwrap_or(0)
+        })
         .collect();
     let mut s = String::new();
     for r in rows {
@@ -69,7 +74,11 @@ pub fn markdown_table(runs: &[(String, Evaluation)], avg: Averaging) -> String {
     s.push_str(&" --- |".repeat(h.len()));
     s.push('\n');
     for (name, ev) in runs {
-        s.push_str(&format!("| {} | {} |\n", name.replace('|', "\\|"), cells(ev, avg).join(" | ")));
+        s.push_str(&format!(
+            "| {} | {} |\n",
+            name.replace('|', "\\|"),
+            cells(ev, avg).join(" | ")
+        ));
     }
     s
 }

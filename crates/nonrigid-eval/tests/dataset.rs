@@ -31,7 +31,10 @@ fn shrec_layout_round_trips_in_id_order() {
     let (ds, warnings) = Dataset::load(dir.path(), false).unwrap();
     assert!(warnings.is_empty());
     let ids: Vec<&str> = ds.names.iter().map(String::as_str).collect();
-    assert_eq!(ids, ["0", "1", "2", "3", "4", "5", "6", "7", "8", "9", "10", "11"]);
+    assert_eq!(
+        ids,
+        ["0", "1", "2", "3", "4", "5", "6", "7", "8", "9", "10", "11"]
+    );
     assert_eq!(ds.mesh_paths[10].file_name().unwrap(), "T10.ply");
     assert_eq!(ds.mesh_paths[3].file_name().unwrap(), "T3.stl.gz");
     assert_eq!(ds.class_of[11], 0);
@@ -52,7 +55,10 @@ fn missing_and_unlisted_meshes_are_errors_or_warnings() {
     fs::remove_file(dir.path().join("T4.off")).unwrap();
     match Dataset::load(dir.path(), false) {
         Err(EvalError::Dataset { reason, .. }) => {
-            assert!(reason.contains("no mesh file") && reason.ends_with("]): 4"), "{reason}")
+            assert!(
+                reason.contains("no mesh file") && reason.ends_with("]): 4"),
+                "{reason}"
+            )
         }
         other => panic!("{other:?}"),
     }
@@ -65,7 +71,10 @@ fn missing_and_unlisted_meshes_are_errors_or_warnings() {
     touch(&dir.path().join("T12.off"));
     match Dataset::load(dir.path(), false) {
         Err(EvalError::Dataset { reason, .. }) => {
-            assert!(reason.contains("not listed") && reason.contains("T12.off"), "{reason}")
+            assert!(
+                reason.contains("not listed") && reason.contains("T12.off"),
+                "{reason}"
+            )
         }
         other => panic!("{other:?}"),
     }
@@ -78,7 +87,11 @@ fn missing_and_unlisted_meshes_are_errors_or_warnings() {
     assert!(Dataset::load(dir.path(), true).is_err());
     let (dir, cla) = shrec_dir();
     fs::rename(dir.path().join("test.cla"), dir.path().join("a.cla")).unwrap();
-    assert_eq!(Dataset::load(dir.path(), false).unwrap().0.len(), 12, "the only .cla");
+    assert_eq!(
+        Dataset::load(dir.path(), false).unwrap().0.len(),
+        12,
+        "the only .cla"
+    );
     cla.write(&dir.path().join("b.cla")).unwrap();
     assert!(Dataset::load(dir.path(), false).is_err());
     fs::remove_file(dir.path().join("a.cla")).unwrap();

@@ -48,7 +48,10 @@ fn cla_errors_name_the_line() {
     // A model listed twice.
     let (line, r) = cla_line("PSB 1\n2 5\ncat 0 3\n2\n0\n1\ndog 0 2\n4\n0\n");
     assert_eq!(line, 9);
-    assert!(r.contains("'0' listed twice") && r.contains("line 5"), "{r}");
+    assert!(
+        r.contains("'0' listed twice") && r.contains("line 5"),
+        "{r}"
+    );
     // Stray tokens: on a model line, and after the last class.
     let (line, _) = cla_line("PSB 1\n1 2\ncat 0 2\n2 extra\n0\n");
     assert_eq!(line, 4);
@@ -72,7 +75,9 @@ fn matrix_reason(bytes: &[u8], fmt: MatrixFormat) -> String {
 
 #[test]
 fn matrix_formats_round_trip() {
-    let m = DistMatrix::from_fn(4, |i, j| (i as f64 - j as f64).abs() * 0.1 + 1e-9 * i as f64);
+    let m = DistMatrix::from_fn(4, |i, j| {
+        (i as f64 - j as f64).abs() * 0.1 + 1e-9 * i as f64
+    });
     let dir = tempfile::tempdir().unwrap();
     // SHREC text: exact, since each entry is written in round-trip form.
     let t = dir.path().join("m.txt");
@@ -102,15 +107,24 @@ fn matrix_formats_round_trip() {
     let mut w = npyz::WriteOptions::new()
         .default_dtype()
         .shape(&[4, 4])
-        .writer(std::io::BufWriter::new(std::fs::File::create(&np32).unwrap()))
+        .writer(std::io::BufWriter::new(
+            std::fs::File::create(&np32).unwrap(),
+        ))
         .begin_nd()
         .unwrap();
     w.extend(m.data.iter().map(|&v| v as f32)).unwrap();
     w.finish().unwrap();
     assert_eq!(DistMatrix::read_as(&np32, MatrixFormat::Npy).unwrap(), back);
     // Text with blank lines and tabs.
-    let m2 = DistMatrix::from_bytes(b"\n0\t1\n\n2 3\n\n", MatrixFormat::Auto, Path::new("t")).unwrap();
+    let m2 =
+        DistMatrix::from_bytes(b"\n0\t1\n\n2 3\n\n", MatrixFormat::Auto, Path::new("t")).unwrap();
     assert_eq!(m2.data, vec![0.0, 1.0, 2.0, 3.0]);
+    let bom = DistMatrix::from_bytes(
+        b"\xEF\xBB\xBF0 1\r\n2 3\r\n",
+        MatrixFormat::Auto,
+        Path::new("t"),
+    );
+    assert_eq!(bom.unwrap().data, vec![0.0, 1.0, 2.0, 3.0]);
     // Permuting reorders rows and columns together.
     let p = m.permuted(&[3, 0, 1, 2]);
     assert_eq!(p.get(0, 1), m.get(3, 0));
@@ -140,9 +154,13 @@ fn matrix_errors_say_where() {
     // Size against the classification.
     let m = DistMatrix::from_fn(3, |_, _| 0.0);
     match m.expect_size(5, Path::new("run.txt")) {
-        Err(EvalError::Matrix { reason, .. }) => assert!(reason.contains("3 x 3") && reason.contains("5 models")),
+        Err(EvalError::Matrix { reason, .. }) => {
+            assert!(reason.contains("3 x 3") && reason.contains("5 models"))
+        }
         other => panic!("{other:?}"),
     }
     assert!(DistMatrix::new(2, vec![0.0; 3]).is_err());
-    assert!(DistMatrix::read(Path::new("/nonexistent/m.txt")).unwrap_err().is_bad_input());
+    assert!(DistMatrix::read(Path::new("/nonexistent/m.txt"))
+        .unwrap_err()
+        .is_bad_input());
 }

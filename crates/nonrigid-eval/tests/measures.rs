@@ -14,7 +14,11 @@ fn close(a: f64, b: f64) -> bool {
 
 fn assert_measures(got: Measures, want: [f64; 5], what: &str) {
     for (k, (g, w)) in got.as_array().iter().zip(want).enumerate() {
-        assert!(close(*g, w), "{what}: {} = {g}, expected {w}", Measures::NAMES[k]);
+        assert!(
+            close(*g, w),
+            "{what}: {} = {g}, expected {w}",
+            Measures::NAMES[k]
+        );
     }
 }
 
@@ -101,14 +105,29 @@ fn six_models_by_hand() {
         assert_measures(ev.per_model[q].measures.unwrap(), *w, &format!("q{q}"));
     }
     let dsum: f64 = dcg.iter().sum();
-    assert_measures(ev.micro.unwrap(), [0.5, 0.5, 5.0 / 6.0, e, dsum / 6.0], "micro");
+    assert_measures(
+        ev.micro.unwrap(),
+        [0.5, 0.5, 5.0 / 6.0, e, dsum / 6.0],
+        "micro",
+    );
     let a = ev.per_class[0].measures.unwrap();
-    assert_measures(a, [2.0 / 3.0, 0.5, 1.0, e, (dcg[0] + dcg[1] + 1.0) / 3.0], "A");
+    assert_measures(
+        a,
+        [2.0 / 3.0, 0.5, 1.0, e, (dcg[0] + dcg[1] + 1.0) / 3.0],
+        "A",
+    );
     let b = ev.per_class[1].measures.unwrap();
-    assert_measures(b, [1.0 / 3.0, 0.5, 2.0 / 3.0, e, (dcg[3] + 1.0 + dcg[5]) / 3.0], "B");
+    assert_measures(
+        b,
+        [1.0 / 3.0, 0.5, 2.0 / 3.0, e, (dcg[3] + 1.0 + dcg[5]) / 3.0],
+        "B",
+    );
     let mac = ev.macro_avg.unwrap();
     for k in 0..5 {
-        assert!(close(mac.as_array()[k], (a.as_array()[k] + b.as_array()[k]) / 2.0));
+        assert!(close(
+            mac.as_array()[k],
+            (a.as_array()[k] + b.as_array()[k]) / 2.0
+        ));
     }
     // PR of q0: undefined below recall 1/2, then 1 at 0.5, 5/6 at 0.75, 2/3 at 1.
     let pr0 = ev.per_model[0].pr;
@@ -143,7 +162,11 @@ fn ties_break_by_lower_row_index() {
     let (mut m, class_of, cn) = six();
     m.data[3] = m.data[1];
     let ev = evaluate(&m, &class_of, &cn);
-    assert_eq!(ev.per_model[0].measures.unwrap().nn, 1.0, "1 has the lower index");
+    assert_eq!(
+        ev.per_model[0].measures.unwrap().nn,
+        1.0,
+        "1 has the lower index"
+    );
     m.data[1] = 2.0;
     m.data[3] = 2.0;
     m.data[2] = 1.5; // now 2 (relevant) is first
@@ -160,7 +183,9 @@ fn ties_break_by_lower_row_index() {
 
 /// `classes` classes of `per` models, labels interleaved so classes are not contiguous rows.
 fn labels(classes: usize, per: usize) -> (Vec<usize>, Vec<String>) {
-    let class_of = (0..classes * per).map(|i| (i * 7 + i / classes) % classes).collect();
+    let class_of = (0..classes * per)
+        .map(|i| (i * 7 + i / classes) % classes)
+        .collect();
     (class_of, (0..classes).map(|c| format!("c{c}")).collect())
 }
 
@@ -174,7 +199,11 @@ fn perfect_matrix_scores_one_and_e_reaches_its_ceiling() {
     assert!((ceiling - 0.8364).abs() < 5e-5);
     let mic = ev.micro.unwrap();
     assert_measures(mic, [1.0, 1.0, 1.0, ceiling, 1.0], "perfect micro");
-    assert_measures(ev.macro_avg.unwrap(), [1.0, 1.0, 1.0, ceiling, 1.0], "perfect macro");
+    assert_measures(
+        ev.macro_avg.unwrap(),
+        [1.0, 1.0, 1.0, ceiling, 1.0],
+        "perfect macro",
+    );
     assert!(close(ev.e_ceiling_micro.unwrap(), ceiling));
     assert!(ev.pr_micro.iter().all(|p| close(p.unwrap(), 1.0)));
     assert_eq!(ev.counted_models, n);
@@ -205,7 +234,10 @@ fn small_and_misc_classes_are_skipped_in_averages() {
     let ev = evaluate(&m, &class_of, &cn);
     assert_eq!(ev.counted_models, 3);
     assert_eq!(ev.counted_classes, 1);
-    assert!(ev.per_model[5].measures.is_none(), "a class of one has nothing relevant");
+    assert!(
+        ev.per_model[5].measures.is_none(),
+        "a class of one has nothing relevant"
+    );
     assert!(ev.per_model[3].measures.is_some() && !ev.per_model[3].counted);
     assert!(ev.per_model[6].measures.is_some() && !ev.per_model[6].counted);
     assert!(!ev.per_class[1].counted && !ev.per_class[2].counted && !ev.per_class[3].counted);
@@ -213,10 +245,13 @@ fn small_and_misc_classes_are_skipped_in_averages() {
     let a: Vec<[f64; 5]> = (0..3)
         .map(|q| ev.per_model[q].measures.unwrap().as_array())
         .collect();
-    for k in 0..5 {
+    let (mic, mac) = (
+        ev.micro.unwrap().as_array(),
+        ev.macro_avg.unwrap().as_array(),
+    );
+    for (k, (x, y)) in mic.iter().zip(mac).enumerate() {
         let mean = (a[0][k] + a[1][k] + a[2][k]) / 3.0;
-        assert!(close(ev.micro.unwrap().as_array()[k], mean));
-        assert!(close(ev.macro_avg.unwrap().as_array()[k], mean));
+        assert!(close(*x, mean) && close(y, mean));
     }
     // q3 (B, m = 1): rank of 4 is 2 (3 ties 2 and 4 at distance 1; 2 has the lower index).
     let b = ev.per_model[3].measures.unwrap();
@@ -284,8 +319,16 @@ fn reference(m: &DistMatrix, class_of: &[usize]) -> Vec<Option<Measures>> {
                 return None;
             }
             let mut others: Vec<usize> = (0..n).filter(|&j| j != q).collect();
-            others.sort_by(|&a, &b| m.get(q, a).partial_cmp(&m.get(q, b)).unwrap().then(a.cmp(&b)));
-            let rel: Vec<f64> = others.iter().map(|&j| (class_of[j] == c) as u8 as f64).collect();
+            others.sort_by(|&a, &b| {
+                m.get(q, a)
+                    .partial_cmp(&m.get(q, b))
+                    .unwrap()
+                    .then(a.cmp(&b))
+            });
+            let rel: Vec<f64> = others
+                .iter()
+                .map(|&j| (class_of[j] == c) as u8 as f64)
+                .collect();
             let top = |t: usize| rel[..t].iter().sum::<f64>();
             let k = 32.min(n - 1);
             let h = top(k);

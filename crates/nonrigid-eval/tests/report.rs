@@ -21,7 +21,10 @@ fn tables_show_four_decimals_and_the_e_ceiling() {
     let first = t.lines().nth(1).unwrap();
     // Perfect run with |C| = 10, N = 30: K = 29, E max = 2(9/29)/(1 + 9/29) = 18/38.
     assert!(first.starts_with("perfect"));
-    assert!(first.contains("1.0000") && first.contains("0.4737"), "{first}");
+    assert!(
+        first.contains("1.0000") && first.contains("0.4737"),
+        "{first}"
+    );
     assert_eq!(t.lines().count(), 3);
     let md = markdown_table(&r, Averaging::Macro);
     assert!(md.starts_with("| Run | NN | FT | ST | E | DCG | E max |"));
@@ -38,9 +41,20 @@ fn write_outputs_writes_every_file() {
     let r = runs();
     let files = write_outputs(&out, &r).unwrap();
     assert_eq!(files.len(), 7);
-    for f in ["table.md", "table.csv", "results.json", "pr.svg", "pr.png", "measures.svg", "measures.png"] {
+    for f in [
+        "table.md",
+        "table.csv",
+        "results.json",
+        "pr.svg",
+        "pr.png",
+        "measures.svg",
+        "measures.png",
+    ] {
         let p = out.join(f);
-        assert!(p.is_file() && std::fs::metadata(&p).unwrap().len() > 0, "{f}");
+        assert!(
+            p.is_file() && std::fs::metadata(&p).unwrap().len() > 0,
+            "{f}"
+        );
     }
     let png = std::fs::read(out.join("pr.png")).unwrap();
     assert_eq!(&png[..8], b"\x89PNG\r\n\x1a\n");

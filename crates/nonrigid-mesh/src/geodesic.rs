@@ -29,8 +29,6 @@
 
 use crate::TriMesh;
 use rayon::prelude::*;
-use std::cmp::Ordering;
-use std::collections::BinaryHeap;
 
 /// Precomputed geometry of one corner `C` of a triangle, opposite vertices `A`, `B` (the next two
 /// corners in the face's order), in the triangle's own frame: `A` at the origin, `B` at `(c, 0)`,
@@ -39,11 +37,15 @@ use std::collections::BinaryHeap;
 struct Corner {
     /// `|AB|`; NaN when the triangle is too thin for a 2-D update.
     c: f64,
+    /// `1 / (2 |AB|)`.
+    inv_2c: f64,
     cx: f64,
     cy: f64,
     /// `|A - C|` and `|B - C|`.
     la: f64,
     lb: f64,
+    /// The angle at `C` is obtuse, so `C` can be final before `A` and `B` and improved later.
+    obtuse: bool,
 }
 
 /// A fast-marching geodesic distance solver with the mesh's adjacency precomputed.
@@ -57,24 +59,95 @@ pub struct GeodesicSolver {
     vertex_corner_list: Vec<u32>,
 }
 
-/// A heap entry: smaller distance first.
-#[derive(Debug, Clone, Copy, PartialEq)]
-struct Entry {
-    d: f64,
-    v: u32,
+/// A binary min-heap of vertices keyed by tentative distance, with decrease-key: each vertex is
+/// in it at most once, so it stays as small as the front (lazy deletion made pops a third of the
+/// run time).
+#[derive(Debug, Default)]
+struct IndexedHeap {
+    items: Vec<(f64, u32)>,
+    /// Index of each vertex in `items`, or `NONE`.
+    pos: Vec<u32>,
 }
 
-impl Eq for Entry {}
+const NONE: u32 = u32::MAX;
 
-impl Ord for Entry {
-    fn cmp(&self, other: &Self) -> Ordering {
-        other.d.total_cmp(&self.d).then(other.v.cmp(&self.v))
+impl IndexedHeap {
+    /// Empties the heap for `n` vertices.
+    fn reset(&mut self, n: usize) {
+        self.items.clear();
+        self.pos.clear();
+        self.pos.resize(n, NONE);
     }
-}
 
-impl PartialOrd for Entry {
-    fn partial_cmp(&self, other: &Self) -> Option<Ordering> {
-        Some(self.cmp(other))
+    /// Inserts `v` with key `d`, or lowers its key to `d` (callers only ever lower it).
+    #[inline]
+    fn push_or_decrease(&mut self, v: u32, d: f64) {
+        let i = match self.pos[v as usize] {
+            NONE => {
+                self.items.push((d, v));
+                self.items.len() - 1
+            }
+            i => {
+                self.items[i as usize].0 = d;
+                i as usize
+            }
+        };
+        self.sift_up(i);
+    }
+
+    /// Removes and returns the vertex with the smallest key.
+    #[inline]
+    fn pop(&mut self) -> Option<(f64, u32)> {
+        let top = *self.items.first()?;
+        let last = self.items.pop()?;
+        self.pos[top.1 as usize] = NONE;
+        if !self.items.is_empty() {
+            self.items[0] = last;
+            self.sift_down(0);
+        }
+        Some(top)
+    }
+
+    #[inline]
+    fn sift_up(&mut self, mut i: usize) {
+        let item = self.items[i];
+        while i > 0 {
+            let parent = (i - 1) / 2;
+            if self.items[parent].0 <= item.0 {
+                break;
+            }
+            self.items[i] = self.items[parent];
+            self.pos[self.items[i].1 as usize] = i as u32;
+            i = parent;
+        }
+        self.items[i] = item;
+        self.pos[item.1 as usize] = i as u32;
+    }
+
+    #[inline]
+    fn sift_down(&mut self, mut i: usize) {
+        let n = self.items.len();
+        let item = self.items[i];
+        loop {
+            let l = 2 * i + 1;
+            if l >= n {
+                break;
+            }
+            let r = l + 1;
+            let c = if r < n && self.items[r].0 < self.items[l].0 {
+                r
+            } else {
+                l
+            };
+            if self.items[c].0 >= item.0 {
+                break;
+            }
+            self.items[i] = self.items[c];
+            self.pos[self.items[i].1 as usize] = i as u32;
+            i = c;
+        }
+        self.items[i] = item;
+        self.pos[item.1 as usize] = i as u32;
     }
 }
 
@@ -83,7 +156,7 @@ impl PartialOrd for Entry {
 struct Workspace {
     dist: Vec<f64>,
     alive: Vec<bool>,
-    heap: BinaryHeap<Entry>,
+    heap: IndexedHeap,
 }
 
 impl GeodesicSolver {
@@ -106,10 +179,12 @@ impl GeodesicSolver {
                 let ok = c > 0.0 && cy2 > 1e-12 * la.max(lb).max(c).powi(2) && cy2.is_finite();
                 corners.push(Corner {
                     c: if ok { c } else { f64::NAN },
+                    inv_2c: 0.5 / c,
                     cx,
                     cy: cy2.max(0.0).sqrt(),
                     la,
                     lb,
+                    obtuse: la * la + lb * lb < c * c,
                 });
             }
         }
@@ -197,20 +272,17 @@ impl GeodesicSolver {
         ws.dist.resize(n, f64::INFINITY);
         ws.alive.clear();
         ws.alive.resize(n, false);
-        ws.heap.clear();
+        ws.heap.reset(n);
         let mut remaining = targets.map_or(usize::MAX, |t| t.iter().filter(|&&x| x).count());
         let mut seen_target = vec![false; if targets.is_some() { n } else { 0 }];
         let mut farthest_target: f64 = 0.0;
         for &s in sources {
             ws.dist[s as usize] = 0.0;
-            ws.heap.push(Entry { d: 0.0, v: s });
+            ws.heap.push_or_decrease(s, 0.0);
         }
         let (dist, alive) = (&mut ws.dist, &mut ws.alive);
-        while let Some(Entry { d, v }) = ws.heap.pop() {
+        while let Some((d, v)) = ws.heap.pop() {
             let vi = v as usize;
-            if alive[vi] || d > dist[vi] {
-                continue; // stale entry (lazy deletion)
-            }
             // Every target has been reached and nothing left can improve one: values only
             // decrease, and an update is at least `min(T_A, T_B) - |AC|` (triangle inequality).
             if remaining == 0 && d > farthest_target + self.longest_edge {
@@ -236,10 +308,16 @@ impl GeodesicSolver {
                 let tri = self.triangles[f];
                 for c in [(i + 1) % 3, (i + 2) % 3] {
                     let tc = tri[c] as usize;
+                    let corner = &self.corners[3 * f + c];
+                    // Only an obtuse corner can be improved after it is final: elsewhere the
+                    // update from two later-final vertices is no shorter.
+                    if alive[tc] && !corner.obtuse {
+                        continue;
+                    }
                     let (a, b) = (tri[(c + 1) % 3] as usize, tri[(c + 2) % 3] as usize);
                     let da = if alive[a] { dist[a] } else { f64::INFINITY };
                     let db = if alive[b] { dist[b] } else { f64::INFINITY };
-                    let cand = update(&self.corners[3 * f + c], da, db);
+                    let cand = update(corner, da, db);
                     // A final vertex is reopened when a triangle whose corners became final
                     // after it gives a clearly shorter path (obtuse triangles), so the result is
                     // the fixed point of the updates rather than an early edge path.
@@ -251,10 +329,7 @@ impl GeodesicSolver {
                     if better {
                         dist[tc] = cand;
                         alive[tc] = false;
-                        ws.heap.push(Entry {
-                            d: cand,
-                            v: tc as u32,
-                        });
+                        ws.heap.push_or_decrease(tc as u32, cand);
                     }
                 }
             }
@@ -276,15 +351,17 @@ fn update(k: &Corner, da: f64, db: f64) -> f64 {
         return edge;
     }
     // The source S is where the circles |SA| = da and |SB| = db meet, on the far side of AB.
-    let sx = ((da - db) * (da + db) + k.c * k.c) / (2.0 * k.c);
+    let sx = ((da - db) * (da + db) + k.c * k.c) * k.inv_2c;
     let h2 = (da - sx) * (da + sx);
     if !(h2 >= 0.0) {
         return edge; // the circles miss: the values are not those of one point source
     }
     let sy = -h2.sqrt();
-    // Where the segment S -> C crosses the line of AB; it must lie on the edge.
-    let x0 = sx + (k.cx - sx) * (-sy) / (k.cy - sy);
-    if !(0.0..=k.c).contains(&x0) {
+    // The segment S -> C crosses the line of AB at x0 = sx + (cx - sx) (-sy) / (cy - sy); it
+    // must lie on the edge. Multiplied out by cy - sy > 0 to avoid the division.
+    let den = k.cy - sy;
+    let num = sx * den - (k.cx - sx) * sy;
+    if !(num >= 0.0 && num <= k.c * den) {
         return edge;
     }
     let t = ((k.cx - sx).powi(2) + (k.cy - sy).powi(2)).sqrt();
@@ -314,7 +391,12 @@ mod tests {
         // The interesting value is on the fourth vertex, reached only through triangle (A', B, C)
         // where the straight path from the source crosses edge BC.
         let m = TriMesh::new(
-            vec![[0.0, 0.0, 0.0], [1.0, -0.2, 0.0], [0.9, 0.5, 0.0], [2.0, 0.3, 0.0]],
+            vec![
+                [0.0, 0.0, 0.0],
+                [1.0, -0.2, 0.0],
+                [0.9, 0.5, 0.0],
+                [2.0, 0.3, 0.0],
+            ],
             vec![[0, 1, 2], [1, 3, 2]],
         )
         .unwrap();
@@ -379,7 +461,10 @@ mod tests {
         let mut worst: f64 = 0.0;
         for (v, p) in m.positions.iter().enumerate() {
             let e = norm(sub(*p, c));
-            assert!(d[v] >= e * (1.0 - 1e-9), "shorter than a straight line at {v}");
+            assert!(
+                d[v] >= e * (1.0 - 1e-9),
+                "shorter than a straight line at {v}"
+            );
             if e > 0.3 {
                 worst = worst.max((d[v] - e) / e);
             }

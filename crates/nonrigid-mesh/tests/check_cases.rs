@@ -24,7 +24,10 @@ fn tetrahedron_is_closed_genus_zero() {
     assert_eq!(r.euler_characteristic, 2);
     assert_eq!(r.genus, Some(0));
     assert_eq!(r.components, 1);
-    assert_eq!(r.boundary_edges + r.non_manifold_edges + r.non_manifold_vertices, 0);
+    assert_eq!(
+        r.boundary_edges + r.non_manifold_edges + r.non_manifold_vertices,
+        0
+    );
     assert!(r.watertight && r.consistently_oriented);
     assert!(r.summary_problems().is_empty());
 }
@@ -154,7 +157,9 @@ fn non_manifold_edge_and_defect_counters() {
     assert_eq!(r.non_finite_coordinates, 1);
     assert_eq!(r.genus, None);
     assert!(!r.watertight);
-    assert!(check(&TriMesh::default()).summary_problems().contains(&"no faces".to_string()));
+    assert!(check(&TriMesh::default())
+        .summary_problems()
+        .contains(&"no faces".to_string()));
 }
 
 #[test]

@@ -112,6 +112,20 @@ fn off_malformed_classes() {
     assert_reason(fail(bad.as_bytes(), Off), 5, "expected 3 coordinates");
 }
 
+/// Declares the face list count as a signed `char`, so a count byte can be negative.
+trait SignedCount {
+    fn replace_list_count_type(self) -> Vec<u8>;
+}
+
+impl SignedCount for Vec<u8> {
+    fn replace_list_count_type(self) -> Vec<u8> {
+        String::from_utf8(self)
+            .unwrap()
+            .replace("list uchar int", "list char int")
+            .into_bytes()
+    }
+}
+
 fn ply_header(format: &str, nv: &str, nf: &str) -> Vec<u8> {
     format!(
         "ply\nformat {format} 1.0\nelement vertex {nv}\nproperty double x\nproperty double y\n\
@@ -164,6 +178,13 @@ fn ply_malformed_classes() {
     let n = b.len();
     b[n - 4..].copy_from_slice(&(-1i32).to_le_bytes());
     assert_reason(fail(&b, Ply), 0, "refers to vertex -1");
+    let mut b = ply_header(fmt, "3", "1").replace_list_count_type();
+    b.extend_from_slice(&[0u8; 72]);
+    b.push(0xff);
+    assert_reason(fail(&b, Ply), 0, "face 0: negative list length -1");
+    let mut a = ply_header("ascii", "3", "1");
+    a.extend_from_slice(b"0 0 0\n1 0 0\n0 1 0\n-1 0 1 2\n");
+    assert_reason(fail(&a, Ply), 13, "negative list length -1");
     // NaN coordinate.
     let mut b = ply_header(fmt, "3", "0");
     for c in [0.0, f64::NAN, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0, 0.0] {

@@ -13,7 +13,7 @@ use std::path::Path;
 fn awkward_mesh() -> TriMesh {
     let mut m = torus(1.0 / 3.0, 0.1, 12, 7);
     m.positions[0] = [1e-300, -2.5e17, std::f64::consts::PI];
-    m.positions[1] = [-0.0, 123456789.123456789, 1.0 / 7.0];
+    m.positions[1] = [-0.0, 123456789.12345679, 1.0 / 7.0];
     m
 }
 

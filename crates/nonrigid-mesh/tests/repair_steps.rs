@@ -32,7 +32,10 @@ fn weld_then_unreferenced_restores_a_soup() {
     assert_eq!(log.vertices_welded, m.num_vertices() - s.num_vertices());
     assert_eq!(w.num_vertices(), m.num_vertices()); // weld alone keeps the array
     let (r, log) = repair(&m, &RepairSteps::parse("weld,unreferenced").unwrap());
-    assert_eq!(log.unreferenced_vertices_dropped, m.num_vertices() - s.num_vertices());
+    assert_eq!(
+        log.unreferenced_vertices_dropped,
+        m.num_vertices() - s.num_vertices()
+    );
     assert_eq!(r.num_vertices(), s.num_vertices());
     let c = check(&r);
     assert!(c.watertight && c.genus == Some(0) && c.duplicate_vertex_positions == 0);
@@ -64,7 +67,10 @@ fn largest_component_and_unreferenced() {
         .extend(big.positions.iter().map(|p| [p[0] + 5.0, p[1], p[2]]));
     m.triangles
         .extend(big.triangles.iter().map(|t| t.map(|v| v + off)));
-    let (r, log) = repair(&m, &RepairSteps::parse("largest-component,unreferenced").unwrap());
+    let (r, log) = repair(
+        &m,
+        &RepairSteps::parse("largest-component,unreferenced").unwrap(),
+    );
     assert_eq!(log.components_dropped, 1);
     assert_eq!(log.component_faces_dropped, 4);
     assert_eq!(log.unreferenced_vertices_dropped, 4);

@@ -38,15 +38,20 @@ fn main() {
         .map(|m| {
             let (c, k) = (m / per_class, m % per_class);
             let mut rng = ChaCha8Rng::seed_from_u64(model_seed(7, m));
-            generate_model(c, k, k >= per_class - topo, vertices, &mut rng).expect("synth model")
+            // A model the generator cannot mesh at this size is left out (and counted).
+            generate_model(c, k, k >= per_class - topo, vertices, &mut rng).ok()
         })
         .collect();
+    let skipped = models.iter().filter(|m| m.is_none()).count();
+    let models: Vec<_> = models.into_iter().flatten().collect();
+    let total = models.len();
     let class_of: Vec<usize> = models.iter().map(|m| m.meta.class).collect();
     let names: Vec<String> = (0..classes).map(|c| format!("c{c}")).collect();
     let set = ShapeSet::new(models.into_iter().map(|m| m.mesh).collect());
     let nv: usize = set.meshes.iter().map(|m| m.num_vertices()).sum::<usize>() / total;
     println!(
-        "benchmark: {classes} x {per_class} ({topo} topology-changed), mean {nv} vertices, made in {:.1}s",
+        "benchmark: {classes} x {per_class} ({topo} topology-changed, {skipped} unmeshable left out), \
+         mean {nv} vertices, made in {:.1}s",
         t.elapsed().as_secs_f64()
     );
 

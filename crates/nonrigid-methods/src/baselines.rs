@@ -49,7 +49,11 @@ impl Default for D2Params {
 }
 
 /// The D2 histogram of one mesh (sums to 1).
-pub fn d2_descriptor(mesh: &TriMesh, params: &D2Params, seed: u64) -> Result<Vec<f32>, MethodError> {
+pub fn d2_descriptor(
+    mesh: &TriMesh,
+    params: &D2Params,
+    seed: u64,
+) -> Result<Vec<f32>, MethodError> {
     let s = nonrigid_mesh::sample::sample_surface(mesh, params.samples, seed);
     let n = s.points.len();
     if n < 2 {
@@ -69,7 +73,12 @@ pub fn d2_descriptor(mesh: &TriMesh, params: &D2Params, seed: u64) -> Result<Vec
         )));
     }
     let hi = params.range_in_means;
-    let counts = range_histogram(dists.iter().map(|d| (d / mean).min(hi)), 0.0, hi, params.bins);
+    let counts = range_histogram(
+        dists.iter().map(|d| (d / mean).min(hi)),
+        0.0,
+        hi,
+        params.bins,
+    );
     let total: u64 = counts.iter().sum();
     Ok(counts
         .iter()
@@ -211,8 +220,10 @@ impl Family for ShapeDna {
                 p.count,
                 p.eigen.cache_key()
             );
-            ctx.cached("shape_dna", &key, || shape_dna_descriptor(mesh, p, ctx.cache))
-                .map_err(|e| bad_mesh(i, e))
+            ctx.cached("shape_dna", &key, || {
+                shape_dna_descriptor(mesh, p, ctx.cache)
+            })
+            .map_err(|e| bad_mesh(i, e))
         })?;
         let short: Vec<usize> = descs
             .iter()
@@ -292,7 +303,7 @@ mod tests {
     #[test]
     fn range_histogram_closes_the_last_bin() {
         // D2 clamps ratios above the range to its end: they must land in the last bin.
-        let h = range_histogram([0.0, 0.5, 1.0, 3.99, 4.0].into_iter(), 0.0, 4.0, 4);
+        let h = range_histogram([0.0, 0.5, 1.0, 3.99, 4.0], 0.0, 4.0, 4);
         assert_eq!(h, vec![2, 1, 0, 2]);
     }
 
@@ -314,7 +325,9 @@ mod tests {
         }
         let shapes = ShapeSet::new(vec![m, big]);
         let ctx = Context::plain(&cache, 0);
-        let r = ShapeDna::default().compute(&shapes, &["ShapeDNA"], &ctx).unwrap();
+        let r = ShapeDna::default()
+            .compute(&shapes, &["ShapeDNA"], &ctx)
+            .unwrap();
         assert_eq!(r.len(), 1);
         assert_eq!(r[0].notes.len(), 1);
         let _ = std::fs::remove_dir_all(&dir);

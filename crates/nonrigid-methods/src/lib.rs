@@ -23,6 +23,7 @@ pub mod lai;
 pub mod registry;
 pub mod sg;
 pub mod snu;
+pub mod spectral_common;
 pub mod sv_lsf;
 
 pub use family::{Context, Family, MethodError, Progress, RunResult, ShapeSet};

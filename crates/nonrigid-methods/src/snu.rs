@@ -59,9 +59,14 @@ pub struct SnuDescriptor {
 
 /// Counts `values` in `bins` equal bins over `[lo, hi]` (the last bin closed), skipping values
 /// that are not finite or fall outside; returns the counts.
-pub fn range_histogram(values: impl IntoIterator<Item = f64>, lo: f64, hi: f64, bins: usize) -> Vec<u64> {
+pub fn range_histogram(
+    values: impl IntoIterator<Item = f64>,
+    lo: f64,
+    hi: f64,
+    bins: usize,
+) -> Vec<u64> {
     let mut h = vec![0u64; bins];
-    if bins == 0 || !(hi > lo) {
+    if bins == 0 || hi.partial_cmp(&lo) != Some(std::cmp::Ordering::Greater) {
         // A zero-width range: every in-range value goes into the first bin.
         for v in values {
             if v.is_finite() && bins > 0 && v >= lo && v <= hi {
@@ -111,7 +116,13 @@ pub fn histogram_of_gdm(d: &[f64], n: usize, bins: usize) -> SnuDescriptor {
     let finite: u64 = counts.iter().sum();
     let histogram = counts
         .iter()
-        .map(|&c| if finite > 0 { (c as f64 / finite as f64) as f32 } else { 0.0 })
+        .map(|&c| {
+            if finite > 0 {
+                (c as f64 / finite as f64) as f32
+            } else {
+                0.0
+            }
+        })
         .collect();
     SnuDescriptor {
         histogram,
@@ -228,7 +239,17 @@ mod tests {
         assert_eq!(h.histogram, vec![0.0, third, third, third]);
         assert_eq!(h.unreachable_pairs, 0);
         // An unreachable pair is left out and counted.
-        let d = [0.0, 1.0, f64::INFINITY, 1.0, 0.0, 2.0, f64::INFINITY, 2.0, 0.0];
+        let d = [
+            0.0,
+            1.0,
+            f64::INFINITY,
+            1.0,
+            0.0,
+            2.0,
+            f64::INFINITY,
+            2.0,
+            0.0,
+        ];
         let h = histogram_of_gdm(&d, 3, 2);
         assert_eq!(h.histogram, vec![0.0, 1.0]);
         assert_eq!(h.unreachable_pairs, 1);

@@ -312,3 +312,24 @@ mod pipeline {
         assert!(err.to_string().contains("mesh 1"), "{err}");
     }
 }
+
+#[test]
+fn fast_bin_matches_the_quantised_features() {
+    use nonrigid_methods::sv_lsf::lsf::feature_bin;
+    use rand::{Rng, SeedableRng};
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(1);
+    let mut unit = || {
+        let v: [f64; 3] = std::array::from_fn(|_| rng.random_range(-1.0..1.0));
+        let n = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
+        v.map(|x| x / n)
+    };
+    let mut seen = std::collections::HashSet::new();
+    for _ in 0..20_000 {
+        let (p2, n1, n2) = (unit().map(|x| x * 0.7), unit(), unit());
+        let f = pair_features([0.0; 3], n1, p2, n2).unwrap();
+        let b = pair_bin([0.0; 3], n1, p2, n2, 1.0).unwrap();
+        assert_eq!(b, feature_bin(f, 1.0), "features {f:?}");
+        seen.insert(b / 125);
+    }
+    assert_eq!(seen.len(), 5, "every alpha bin is exercised");
+}

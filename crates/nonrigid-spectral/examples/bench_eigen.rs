@@ -9,6 +9,8 @@
 //! python3 crates/nonrigid-spectral/benches/scipy_eigsh.py /tmp/eig10k
 //! ```
 
+#![allow(clippy::needless_range_loop)] // CSC index loops read clearer than iterator chains
+
 use nonrigid_mesh::TriMesh;
 use nonrigid_spectral::eigen::{smallest_eigenpairs, EigenOptions};
 use nonrigid_spectral::laplacian::cotangent;
@@ -106,7 +108,11 @@ fn main() {
             p.values[p.k() - 1]
         );
         if let Some(dir) = &out {
-            write_raw(&dir.join(format!("evals_{k}.f64")), &p.values, f64::to_le_bytes);
+            write_raw(
+                &dir.join(format!("evals_{k}.f64")),
+                &p.values,
+                f64::to_le_bytes,
+            );
             std::fs::write(dir.join(format!("time_{k}.txt")), format!("{secs}\n")).expect("time");
         }
     }

@@ -39,16 +39,20 @@
 //! `n`, use the dense solver: `M^-1/2 L M^-1/2` (diagonal `M`) by faer's self-adjoint eigen.
 //! Asking for `k > n` pairs gives all `n` with a warning in [`EigenPairs::warnings`].
 //!
-//! Comparison (see `examples/bench_eigen.rs` and the crate README section in the report): block
-//! Lanczos as above was the only method implemented; LOBPCG and spectrum slicing were not tried.
+//! Tuning (measured with `examples/bench_eigen.rs` on irregular unit-area tori, 2 shared cores):
+//! block size 16 with a basis of `5k/2 + 16` beat block 8/24 and bases `2k` (more restarts) and
+//! `3k` (quadratic orthogonalisation cost). Solving the right-hand-side block in two column
+//! halves with sequential kernels was about 3x faster than faer's parallel solve on 8-16 columns,
+//! and the tall-skinny products are split by rows for the same reason. Only block Lanczos was
+//! implemented; LOBPCG and spectrum slicing were not tried.
 
 use crate::{LaplaceBeltrami, SpectralError};
-use faer::linalg::matmul::matmul;
-use faer::sparse::linalg::matmul::sparse_dense_matmul;
 use faer::dyn_stack::{MemBuffer, MemStack};
-use faer::sparse::linalg::cholesky::{factorize_symbolic_cholesky, LltRef, SymbolicCholesky};
-use faer::Conj;
+use faer::linalg::matmul::matmul;
 use faer::reborrow::{Reborrow, ReborrowMut};
+use faer::sparse::linalg::cholesky::{factorize_symbolic_cholesky, LltRef, SymbolicCholesky};
+use faer::sparse::linalg::matmul::sparse_dense_matmul;
+use faer::Conj;
 use faer::{Accum, Mat, MatMut, MatRef, Par, Side};
 use nonrigid_mesh::cache::DiskCache;
 use nonrigid_mesh::TriMesh;
@@ -66,9 +70,9 @@ pub struct EigenOptions {
     pub sigma: Option<f64>,
     /// Relative true-residual tolerance (default 1e-8).
     pub tol: f64,
-    /// Lanczos block size; 0 picks one from `k` (16 up to k = 100, else 24).
+    /// Lanczos block size; 0 picks 16.
     pub block_size: usize,
-    /// Largest Krylov basis before a restart; 0 picks `2k + block`.
+    /// Largest Krylov basis before a restart; 0 picks `5k/2 + block`.
     pub max_basis: usize,
     /// Restarts before giving up.
     pub max_restarts: usize,
@@ -233,10 +237,8 @@ pub fn eigenpairs_cached(
 fn block_size(opts: &EigenOptions, k: usize) -> usize {
     let b = if opts.block_size > 0 {
         opts.block_size
-    } else if k <= 100 {
-        16
     } else {
-        24
+        16
     };
     b.min(k.max(2))
 }
@@ -245,7 +247,7 @@ fn basis_size(opts: &EigenOptions, k: usize, b: usize) -> usize {
     let m = if opts.max_basis > 0 {
         opts.max_basis
     } else {
-        2 * k + b
+        (5 * k) / 2 + b
     };
     m.max(k + 2 * b)
 }
@@ -384,7 +386,10 @@ struct Factor {
 }
 
 impl Factor {
-    fn new(k: faer::sparse::SparseColMatRef<'_, usize, f64>, sigma: f64) -> Result<Self, SpectralError> {
+    fn new(
+        k: faer::sparse::SparseColMatRef<'_, usize, f64>,
+        sigma: f64,
+    ) -> Result<Self, SpectralError> {
         let ferr = |e: String| SpectralError::Factorization { sigma, reason: e };
         let symbolic = factorize_symbolic_cholesky(
             k.symbolic(),
@@ -395,9 +400,10 @@ impl Factor {
         .map_err(|e| ferr(format!("{e:?}")))?;
         let mut values = vec![0.0f64; symbolic.len_val()];
         let par = Par::rayon(0);
-        let mut buf =
-            MemBuffer::try_new(symbolic.factorize_numeric_llt_scratch::<f64>(par, Default::default()))
-                .map_err(|e| ferr(format!("{e:?}")))?;
+        let mut buf = MemBuffer::try_new(
+            symbolic.factorize_numeric_llt_scratch::<f64>(par, Default::default()),
+        )
+        .map_err(|e| ferr(format!("{e:?}")))?;
         symbolic
             .factorize_numeric_llt::<f64>(
                 &mut values,
@@ -544,14 +550,18 @@ impl Basis<'_> {
         orig: &[f64],
         rng: &mut ChaCha8Rng,
     ) -> Mat<f64> {
-        let n = w.nrows();
         let b = w.ncols();
         let m = self.mass;
         let mut r = Mat::<f64>::zeros(b, b);
         for c in 0..b {
             let (done, mut rest) = w.as_mut().split_at_col_mut(c);
             let done = done.rb();
-            let wc = rest.rb_mut().col_mut(0).try_as_col_major_mut().unwrap().as_slice_mut();
+            let wc = rest
+                .rb_mut()
+                .col_mut(0)
+                .try_as_col_major_mut()
+                .unwrap()
+                .as_slice_mut();
             for _ in 0..2 {
                 for q in 0..c {
                     let qv = done.col(q).try_as_col_major().unwrap().as_slice();
@@ -605,7 +615,6 @@ impl Basis<'_> {
                 wc.iter_mut().for_each(|x| *x *= s);
                 r[(c, c)] = nrm;
             }
-            let _ = n;
         }
         r
     }
@@ -636,15 +645,17 @@ fn lanczos(
             }
         }
     }
+    let t_factor = std::time::Instant::now();
     let llt = Factor::new(kmat.as_ref(), sigma)?;
+    if std::env::var_os("NONRIGID_EIGEN_TRACE").is_some() {
+        eprintln!("eigen: factor {:.3} s", t_factor.elapsed().as_secs_f64());
+    }
     drop(kmat);
     let l1 = norm1(lb);
+    // Diagnostic timings on stderr for the benchmark (off unless the variable is set).
     let trace = std::env::var_os("NONRIGID_EIGEN_TRACE").is_some();
     let t_start = std::time::Instant::now();
     let (mut t_solve, mut t_orth) = (0.0f64, 0.0f64);
-    if trace {
-        eprintln!("eigen: factor {:.3} s", t_start.elapsed().as_secs_f64());
-    }
 
     let cap = m_max + b;
     let mut basis = Basis {
@@ -668,7 +679,7 @@ fn lanczos(
     let mut restarts = 0usize;
     // Rayleigh-Ritz checkpoints between restarts: every `check_every` new columns once the basis
     // holds k + b.
-    let check_every = (k / 4).max(b);
+    let check_every = (k / 2).max(b);
     let mut next_check = k + b;
 
     loop {
@@ -697,17 +708,13 @@ fn lanczos(
             h.as_mut()
                 .submatrix_mut(known + b, known, b, b)
                 .copy_from(&r);
-            basis
-                .v
-                .as_mut()
-                .subcols_mut(known + b, b)
-                .copy_from(&w);
+            basis.v.as_mut().subcols_mut(known + b, b).copy_from(&w);
             known += b;
             t_orth += t0.elapsed().as_secs_f64();
             if known >= next_check && known + b <= m_max {
                 next_check = known + check_every;
                 let t0 = std::time::Instant::now();
-                let r = try_finish(lb, &basis, &h, known, b, k, sigma, l1, opts, false)?;
+                let r = try_finish(lb, &basis, &h, known, b, k, sigma, l1, opts)?;
                 if trace {
                     eprintln!(
                         "eigen: check at {known} took {:.3} s (total {:.3}, solve {t_solve:.3}, orth {t_orth:.3}), done {}",
@@ -835,7 +842,6 @@ fn try_finish(
     sigma: f64,
     l1: f64,
     opts: &EigenOptions,
-    _force: bool,
 ) -> Result<Option<Done>, SpectralError> {
     let (theta, y, est, _) = ritz(basis, h, known, b, k, sigma, lb, l1, false);
     if theta.len() < k || theta[..k].iter().any(|&t| !(t > 0.0)) {

@@ -7,7 +7,9 @@ pub enum SpectralError {
     #[error("invalid mesh for the Laplace-Beltrami operator: {0}")]
     InvalidMesh(String),
     /// A vertex belongs to no triangle: the operator would have an empty row.
-    #[error("vertex {vertex} is not referenced by any triangle (remove unreferenced vertices first)")]
+    #[error(
+        "vertex {vertex} is not referenced by any triangle (remove unreferenced vertices first)"
+    )]
     UnreferencedVertex {
         /// The vertex index.
         vertex: usize,

@@ -202,10 +202,7 @@ pub fn intrinsic_delaunay(mesh: &TriMesh) -> Result<LaplaceBeltrami, SpectralErr
     for (f, t) in faces.iter().enumerate() {
         for c in 0..3 {
             let (a, b) = (t[c], t[(c + 1) % 3]);
-            len.insert(
-                key(a, b),
-                norm(sub(mesh.positions[a], mesh.positions[b])),
-            );
+            len.insert(key(a, b), norm(sub(mesh.positions[a], mesh.positions[b])));
             edge_faces.entry(key(a, b)).or_default().push(f);
         }
     }
@@ -288,7 +285,11 @@ pub fn intrinsic_delaunay(mesh: &TriMesh) -> Result<LaplaceBeltrami, SpectralErr
     }
     let weights = faces.iter().flat_map(|t| {
         let t = *t;
-        let ls = [l(&len, t[1], t[2]), l(&len, t[2], t[0]), l(&len, t[0], t[1])];
+        let ls = [
+            l(&len, t[1], t[2]),
+            l(&len, t[2], t[0]),
+            l(&len, t[0], t[1]),
+        ];
         (0..3).map(move |c| {
             let (a, b) = ((c + 1) % 3, (c + 2) % 3);
             (t[a], t[b], 0.5 * cot_from_lengths(ls[c], ls[a], ls[b]))
@@ -299,7 +300,11 @@ pub fn intrinsic_delaunay(mesh: &TriMesh) -> Result<LaplaceBeltrami, SpectralErr
     // Mass from the intrinsic triangles (Heron), lumped barycentrically like `cotangent`.
     let mut imass = vec![0.0; n];
     for t in &faces {
-        let (x, y, z) = (l(&len, t[1], t[2]), l(&len, t[2], t[0]), l(&len, t[0], t[1]));
+        let (x, y, z) = (
+            l(&len, t[1], t[2]),
+            l(&len, t[2], t[0]),
+            l(&len, t[0], t[1]),
+        );
         let s = (x + y + z) * (-x + y + z) * (x - y + z) * (x + y - z);
         let area = 0.25 * s.max(0.0).sqrt();
         for &v in t {

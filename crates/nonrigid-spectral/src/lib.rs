@@ -16,6 +16,9 @@
 //! [`eigen`] (hand-written block shift-invert Lanczos, dense fallback, disk cache) and
 //! [`signatures`].
 
+// `!(x > 0.0)` is used on purpose: it rejects NaN as well as non-positive values.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
+
 pub mod eigen;
 pub mod error;
 pub mod laplacian;

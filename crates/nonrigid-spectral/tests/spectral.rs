@@ -1,4 +1,5 @@
 //! Analytic and invariance tests of the Laplacian, the eigensolver and the signatures.
+#![allow(clippy::needless_range_loop)] // CSC index loops read clearer than iterator chains
 
 use nonrigid_mesh::primitives::{grid, icosphere, torus};
 use nonrigid_mesh::TriMesh;
@@ -58,7 +59,10 @@ fn icosphere_eigenvalues_converge_to_l_l_plus_1_with_multiplicity() {
                 idx += 1;
             }
         }
-        assert!(err < prev_err, "s = {s}: error {err} did not decrease from {prev_err}");
+        assert!(
+            err < prev_err,
+            "s = {s}: error {err} did not decrease from {prev_err}"
+        );
         prev_err = err;
     }
     assert!(prev_err < 5e-3, "final relative error {prev_err}");
@@ -116,7 +120,11 @@ fn two_disjoint_spheres_give_two_zero_eigenvalues() {
     let mut triangles = a.triangles.clone();
     let off = positions.len() as u32;
     positions.extend(a.positions.iter().map(|p| [p[0] + 5.0, p[1], p[2]]));
-    triangles.extend(a.triangles.iter().map(|t| [t[0] + off, t[1] + off, t[2] + off]));
+    triangles.extend(
+        a.triangles
+            .iter()
+            .map(|t| [t[0] + off, t[1] + off, t[2] + off]),
+    );
     let m = TriMesh::new(positions, triangles).unwrap();
     for dense in [false, true] {
         let p = solve(&m, 10, dense);
@@ -149,7 +157,13 @@ fn rigid(m: &TriMesh) -> TriMesh {
     let positions = m
         .positions
         .iter()
-        .map(|p| [c * p[0] - s * p[1] + 3.0, s * p[0] + c * p[1] - 1.0, p[2] + 0.5])
+        .map(|p| {
+            [
+                c * p[0] - s * p[1] + 3.0,
+                s * p[0] + c * p[1] - 1.0,
+                p[2] + 0.5,
+            ]
+        })
         .collect();
     TriMesh::new(positions, m.triangles.clone()).unwrap()
 }
@@ -200,7 +214,10 @@ fn sihks_is_scale_invariant_on_the_spectrum_grid() {
     // changes by the constant DC shift of log(1/4 area scale), which the difference removes.
     let m = bumpy_torus(30, 15);
     let big = TriMesh::new(
-        m.positions.iter().map(|p| [2.0 * p[0], 2.0 * p[1], 2.0 * p[2]]).collect(),
+        m.positions
+            .iter()
+            .map(|p| [2.0 * p[0], 2.0 * p[1], 2.0 * p[2]])
+            .collect(),
         m.triangles.clone(),
     )
     .unwrap();
@@ -285,8 +302,14 @@ fn near_degenerate_triangles_give_finite_results() {
     for lb in [cotangent(&m).unwrap(), intrinsic_delaunay(&m).unwrap()] {
         assert!(lb.stiffness.val().iter().all(|v| v.is_finite()));
         assert!(lb.mass.iter().all(|v| v.is_finite() && *v > 0.0));
-        let p = smallest_eigenpairs(&lb, &EigenOptions { dense_below: 0, ..EigenOptions::with_k(10) })
-            .unwrap();
+        let p = smallest_eigenpairs(
+            &lb,
+            &EigenOptions {
+                dense_below: 0,
+                ..EigenOptions::with_k(10)
+            },
+        )
+        .unwrap();
         assert!(p.values.iter().all(|v| v.is_finite()));
         assert!(p.vectors.iter().all(|v| v.is_finite()));
         let h = hks(&p, &HksParams::default()).unwrap();
@@ -344,6 +367,9 @@ fn laplacian_properties_and_errors() {
     ));
     let mut nan = m.clone();
     nan.positions[3][1] = f64::NAN;
-    assert!(matches!(cotangent(&nan), Err(SpectralError::InvalidMesh(_))));
+    assert!(matches!(
+        cotangent(&nan),
+        Err(SpectralError::InvalidMesh(_))
+    ));
     assert!(smallest_eigenpairs(&lb, &EigenOptions::with_k(0)).is_err());
 }

@@ -12,7 +12,10 @@ fn main() {
     let args: Vec<String> = std::env::args().collect();
     let vertices: usize = args.get(1).and_then(|s| s.parse().ok()).unwrap_or(3000);
     let first: usize = args.get(2).and_then(|s| s.parse().ok()).unwrap_or(0);
-    let last: usize = args.get(3).and_then(|s| s.parse().ok()).unwrap_or(NUM_CLASSES - 1);
+    let last: usize = args
+        .get(3)
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(NUM_CLASSES - 1);
     for c in first..=last.min(NUM_CLASSES - 1) {
         let mut line = format!("{c:2} {:12}", nonrigid_synth::BodyPlan::class(c).name);
         for (member, topo) in [(0, false), (1, false), (2, true)] {

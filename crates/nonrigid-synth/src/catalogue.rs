@@ -71,13 +71,7 @@ pub fn class(i: usize) -> BodyPlan {
                 ..h
             },
         ),
-        13 => humanoid(
-            "devil",
-            &Human {
-                tail: 0.7,
-                ..h
-            },
-        ),
+        13 => humanoid("devil", &Human { tail: 0.7, ..h }),
         14 => quadruped(
             "cat",
             &Quad {
@@ -276,7 +270,16 @@ impl Default for Human {
 fn humanoid(name: &str, p: &Human) -> BodyPlan {
     let mut b = BodyPlan::new(name, "humanoid", BLEND);
     let hz = p.leg_len + 0.05;
-    let root = b.add("hips", None, [0.0, 0.0, hz], Z, X, 0.18, (p.torso_r * 0.95, p.torso_r), FIXED);
+    let root = b.add(
+        "hips",
+        None,
+        [0.0, 0.0, hz],
+        Z,
+        X,
+        0.18,
+        (p.torso_r * 0.95, p.torso_r),
+        FIXED,
+    );
     let spine = b.add(
         "spine",
         Some(root),
@@ -288,7 +291,16 @@ fn humanoid(name: &str, p: &Human) -> BodyPlan {
         sym(0.3, 0.3, 0.4),
     );
     let top = hz + 0.18 + p.torso_len;
-    let neck = b.add("neck", Some(spine), [0.0, 0.0, top], Z, X, 0.1 + p.head * 0.4, (0.06, 0.06), sym(0.4, 0.4, 0.8));
+    let neck = b.add(
+        "neck",
+        Some(spine),
+        [0.0, 0.0, top],
+        Z,
+        X,
+        0.1 + p.head * 0.4,
+        (0.06, 0.06),
+        sym(0.4, 0.4, 0.8),
+    );
     b.ball_w(neck, [0.0, 0.02, top + 0.1 + p.head * 1.2], p.head);
     let mut hands = Vec::new();
     let mut shins = Vec::new();
@@ -303,8 +315,18 @@ fn humanoid(name: &str, p: &Human) -> BodyPlan {
             &[[s * 0.3, 0.0, -1.0]],
             X,
             &[0.45 * l, 0.4 * l, 0.15 * l],
-            &[p.arm_r * 1.1, p.arm_r, p.arm_r * 0.85, p.arm_r * 0.95, p.arm_r * 0.85],
-            &[sym(0.9, 0.5, 0.6), hinge(-1.9, 0.0, 0.4), sym(0.4, 0.3, 0.4)],
+            &[
+                p.arm_r * 1.1,
+                p.arm_r,
+                p.arm_r * 0.85,
+                p.arm_r * 0.95,
+                p.arm_r * 0.85,
+            ],
+            &[
+                sym(0.9, 0.5, 0.6),
+                hinge(-1.9, 0.0, 0.4),
+                sym(0.4, 0.3, 0.4),
+            ],
         );
         hands.push(arm[2]);
         let hip = [s * (p.leg_r * 1.3 + BLEND), 0.0, hz];
@@ -319,7 +341,16 @@ fn humanoid(name: &str, p: &Human) -> BodyPlan {
             &[sym(0.8, 0.3, 0.3), hinge(0.0, 1.6, 0.1)],
         );
         let tip = b.tip_w(leg[1]);
-        let foot = b.add("foot", Some(leg[1]), tip, [0.0, 1.0, -0.2], X, 0.1 + p.leg_r, (p.leg_r * 0.7, p.leg_r * 0.6), sym(0.3, 0.1, 0.1));
+        let foot = b.add(
+            "foot",
+            Some(leg[1]),
+            tip,
+            [0.0, 1.0, -0.2],
+            X,
+            0.1 + p.leg_r,
+            (p.leg_r * 0.7, p.leg_r * 0.6),
+            sym(0.3, 0.1, 0.1),
+        );
         thighs.push(leg[0]);
         shins.push(leg[1]);
         let _ = foot;
@@ -391,7 +422,16 @@ fn quad_base(name: &str, family: &str, p: &Quad) -> (BodyPlan, usize, usize, Vec
     let mut b = BodyPlan::new(name, family, BLEND);
     let hz = p.leg_len + p.body_r * 0.4;
     let l = p.body_len;
-    let body = b.add("body", None, [0.0, 0.0, hz], X, Y, l, (p.body_r, p.body_r * 1.05), FIXED);
+    let body = b.add(
+        "body",
+        None,
+        [0.0, 0.0, hz],
+        X,
+        Y,
+        l,
+        (p.body_r, p.body_r * 1.05),
+        FIXED,
+    );
     for k in 0..p.humps {
         let x = l * (0.3 + 0.35 * k as f64);
         b.ball_w(body, [x, 0.0, hz + p.body_r * 0.8], p.body_r * 0.55);
@@ -405,7 +445,11 @@ fn quad_base(name: &str, family: &str, p: &Quad) -> (BodyPlan, usize, usize, Vec
             } else {
                 vec![[0.0, 0.0, -1.0]]
             };
-            let knee = if front { hinge(-1.3, 0.1, 0.1) } else { hinge(-0.1, 1.3, 0.1) };
+            let knee = if front {
+                hinge(-1.3, 0.1, 0.1)
+            } else {
+                hinge(-0.1, 1.3, 0.1)
+            };
             let lens = if p.sprawl {
                 [0.5 * p.leg_len, 0.7 * p.leg_len]
             } else {
@@ -440,7 +484,16 @@ fn quad_base(name: &str, family: &str, p: &Quad) -> (BodyPlan, usize, usize, Vec
 
 fn quad_head(b: &mut BodyPlan, neck: usize, p: &Quad) -> usize {
     let nt = b.tip_w(neck);
-    let head = b.add("head", Some(neck), nt, [1.0, 0.0, -0.25], Y, p.snout, (p.head_r, p.head_r * 0.6), sym(0.4, 0.3, 0.3));
+    let head = b.add(
+        "head",
+        Some(neck),
+        nt,
+        [1.0, 0.0, -0.25],
+        Y,
+        p.snout,
+        (p.head_r, p.head_r * 0.6),
+        sym(0.4, 0.3, 0.3),
+    );
     if p.ears > 0.0 {
         for s in [-1.0f64, 1.0] {
             let base = add(nt, [0.0, s * p.head_r * 0.5, p.head_r * 0.6]);
@@ -450,7 +503,16 @@ fn quad_head(b: &mut BodyPlan, neck: usize, p: &Quad) -> usize {
     }
     if p.trunk > 0.0 {
         let ht = b.tip_w(head);
-        b.limb("trunk", head, ht, &[[0.3, 0.0, -1.0]], Y, &[p.trunk / 3.0; 3], &taper(p.head_r * 0.5, 0.055, 3), &[sym(0.6, 0.6, 0.3)]);
+        b.limb(
+            "trunk",
+            head,
+            ht,
+            &[[0.3, 0.0, -1.0]],
+            Y,
+            &[p.trunk / 3.0; 3],
+            &taper(p.head_r * 0.5, 0.055, 3),
+            &[sym(0.6, 0.6, 0.3)],
+        );
     }
     head
 }
@@ -496,12 +558,30 @@ fn centaur(name: &str) -> BodyPlan {
     };
     let (mut b, body, neck, legs) = quad_base(name, "centaur", &p);
     let nt = b.tip_w(neck);
-    let head = b.add("head", Some(neck), nt, Z, Y, 0.1, (0.06, 0.06), sym(0.4, 0.4, 0.6));
+    let head = b.add(
+        "head",
+        Some(neck),
+        nt,
+        Z,
+        Y,
+        0.1,
+        (0.06, 0.06),
+        sym(0.4, 0.4, 0.6),
+    );
     b.ball_w(head, add(nt, [0.0, 0.0, 0.25]), 0.13);
     let mut hands = Vec::new();
     for s in [-1.0f64, 1.0] {
         let at = add(nt, [0.0, s * 0.17, -0.06]);
-        let arm = b.limb("arm", neck, at, &[[0.2, s * 0.3, -1.0]], Y, &[0.32, 0.3], &[0.075, 0.07, 0.06], &[sym(0.9, 0.5, 0.5), hinge(-1.8, 0.0, 0.3)]);
+        let arm = b.limb(
+            "arm",
+            neck,
+            at,
+            &[[0.2, s * 0.3, -1.0]],
+            Y,
+            &[0.32, 0.3],
+            &[0.075, 0.07, 0.06],
+            &[sym(0.9, 0.5, 0.5), hinge(-1.8, 0.0, 0.3)],
+        );
         hands.push(arm[1]);
     }
     quad_tail(&mut b, body, &p);
@@ -510,15 +590,50 @@ fn centaur(name: &str) -> BodyPlan {
     b
 }
 
-fn insect(name: &str, head_r: f64, thorax_r: f64, abdomen_r: f64, leg_len: f64, leg_r: f64, antennae: bool) -> BodyPlan {
+fn insect(
+    name: &str,
+    head_r: f64,
+    thorax_r: f64,
+    abdomen_r: f64,
+    leg_len: f64,
+    leg_r: f64,
+    antennae: bool,
+) -> BodyPlan {
     let mut b = BodyPlan::new(name, "hexapod", BLEND);
     let hz = leg_len * 0.5;
     let tl = 0.45;
-    let thorax = b.add("thorax", None, [0.0, 0.0, hz], X, Y, tl, (thorax_r, thorax_r), FIXED);
-    let abd = b.add("abdomen", Some(thorax), [0.0, 0.0, hz], [-1.0, 0.0, 0.15], Y, 0.35 + abdomen_r, (thorax_r * 0.7, abdomen_r), sym(0.3, 0.3, 0.2));
+    let thorax = b.add(
+        "thorax",
+        None,
+        [0.0, 0.0, hz],
+        X,
+        Y,
+        tl,
+        (thorax_r, thorax_r),
+        FIXED,
+    );
+    let abd = b.add(
+        "abdomen",
+        Some(thorax),
+        [0.0, 0.0, hz],
+        [-1.0, 0.0, 0.15],
+        Y,
+        0.35 + abdomen_r,
+        (thorax_r * 0.7, abdomen_r),
+        sym(0.3, 0.3, 0.2),
+    );
     let at = b.tip_w(abd);
     b.ball_w(abd, at, abdomen_r);
-    let head = b.add("head", Some(thorax), [tl, 0.0, hz], [1.0, 0.0, 0.1], Y, 0.05 + head_r, (thorax_r * 0.6, head_r * 0.9), sym(0.3, 0.3, 0.3));
+    let head = b.add(
+        "head",
+        Some(thorax),
+        [tl, 0.0, hz],
+        [1.0, 0.0, 0.1],
+        Y,
+        0.05 + head_r,
+        (thorax_r * 0.6, head_r * 0.9),
+        sym(0.3, 0.3, 0.3),
+    );
     let ht = b.tip_w(head);
     b.ball_w(head, ht, head_r);
     let mut legs = Vec::new();
@@ -542,7 +657,16 @@ fn insect(name: &str, head_r: f64, thorax_r: f64, abdomen_r: f64, leg_len: f64, 
     if antennae {
         for s in [-1.0f64, 1.0] {
             let a = add(ht, [0.0, s * head_r * 0.4, head_r * 0.6]);
-            b.limb("antenna", head, a, &[[0.6, s * 0.5, 0.7]], Y, &[0.22, 0.22], &[0.045, 0.04, 0.035], &[sym(0.4, 0.4, 0.2)]);
+            b.limb(
+                "antenna",
+                head,
+                a,
+                &[[0.6, s * 0.5, 0.7]],
+                Y,
+                &[0.22, 0.22],
+                &[0.045, 0.04, 0.035],
+                &[sym(0.4, 0.4, 0.2)],
+            );
         }
     }
     b.contact(legs[0][1], 2, legs[2][1]);
@@ -550,12 +674,38 @@ fn insect(name: &str, head_r: f64, thorax_r: f64, abdomen_r: f64, leg_len: f64, 
     b
 }
 
-fn spider(name: &str, ceph_r: f64, abd_r: f64, leg_len: f64, leg_r: f64, tail: usize, claws: bool) -> BodyPlan {
+fn spider(
+    name: &str,
+    ceph_r: f64,
+    abd_r: f64,
+    leg_len: f64,
+    leg_r: f64,
+    tail: usize,
+    claws: bool,
+) -> BodyPlan {
     let family = if tail > 0 { "scorpion" } else { "arachnid" };
     let mut b = BodyPlan::new(name, family, BLEND);
     let hz = leg_len * 0.45;
-    let ceph = b.add("ceph", None, [0.0, 0.0, hz], X, Y, ceph_r, (ceph_r, ceph_r * 0.9), FIXED);
-    let abd = b.add("abdomen", Some(ceph), [0.0, 0.0, hz], [-1.0, 0.0, 0.1], Y, abd_r * 1.2, (ceph_r * 0.6, abd_r), sym(0.3, 0.3, 0.2));
+    let ceph = b.add(
+        "ceph",
+        None,
+        [0.0, 0.0, hz],
+        X,
+        Y,
+        ceph_r,
+        (ceph_r, ceph_r * 0.9),
+        FIXED,
+    );
+    let abd = b.add(
+        "abdomen",
+        Some(ceph),
+        [0.0, 0.0, hz],
+        [-1.0, 0.0, 0.1],
+        Y,
+        abd_r * 1.2,
+        (ceph_r * 0.6, abd_r),
+        sym(0.3, 0.3, 0.2),
+    );
     let at = b.tip_w(abd);
     b.ball_w(abd, at, abd_r);
     let mut legs = Vec::new();
@@ -564,29 +714,59 @@ fn spider(name: &str, ceph_r: f64, abd_r: f64, leg_len: f64, leg_r: f64, tail: u
         for s in [-1.0f64, 1.0] {
             let (c, sn) = (ang.cos(), ang.sin());
             let out = [-sn, s * c, 0.0];
-            let at = [ceph_r * 0.5 + ceph_r * 0.4 * (1.5 - k as f64) * 0.3, s * ceph_r * 0.5, hz];
+            let at = [
+                ceph_r * 0.5 + ceph_r * 0.4 * (1.5 - k as f64) * 0.3,
+                s * ceph_r * 0.5,
+                hz,
+            ];
             let leg = b.limb(
                 "leg",
                 ceph,
                 at,
-                &[add(out, [0.0, 0.0, 0.9]), add(out, [0.0, 0.0, 0.0]), add(scale(out, 0.3), [0.0, 0.0, -1.0])],
+                &[
+                    add(out, [0.0, 0.0, 0.9]),
+                    add(out, [0.0, 0.0, 0.0]),
+                    add(scale(out, 0.3), [0.0, 0.0, -1.0]),
+                ],
                 Z,
                 &[0.3 * leg_len, 0.35 * leg_len, 0.45 * leg_len],
                 &taper(leg_r, leg_r * 0.75, 3),
-                &[sym(0.25, 0.3, 0.1), sym(0.3, 0.15, 0.1), sym(0.3, 0.15, 0.1)],
+                &[
+                    sym(0.25, 0.3, 0.1),
+                    sym(0.3, 0.15, 0.1),
+                    sym(0.3, 0.15, 0.1),
+                ],
             );
             legs.push(leg);
         }
     }
     if claws {
         for s in [-1.0f64, 1.0] {
-            let c = b.limb("claw", ceph, [ceph_r * 0.9, s * ceph_r * 0.4, hz], &[[1.0, s * 0.5, 0.1], [1.0, -s * 0.3, 0.0]], Z, &[0.3, 0.3], &[0.07, 0.07, 0.09], &[sym(0.4, 0.4, 0.2)]);
+            let c = b.limb(
+                "claw",
+                ceph,
+                [ceph_r * 0.9, s * ceph_r * 0.4, hz],
+                &[[1.0, s * 0.5, 0.1], [1.0, -s * 0.3, 0.0]],
+                Z,
+                &[0.3, 0.3],
+                &[0.07, 0.07, 0.09],
+                &[sym(0.4, 0.4, 0.2)],
+            );
             let t = b.tip_w(c[1]);
             b.cone_w(c[1], t, add(t, [0.2, s * 0.05, 0.0]), 0.08, 0.045);
         }
     }
     if tail > 0 {
-        let t = b.limb("tail", abd, add(at, [-abd_r * 0.8, 0.0, 0.0]), &[[-1.0, 0.0, 0.6], [0.0, 0.0, 1.0], [1.0, 0.0, 0.5]], Y, &vec![0.2; tail], &taper(0.085, 0.06, tail), &[sym(0.35, 0.2, 0.1)]);
+        let t = b.limb(
+            "tail",
+            abd,
+            add(at, [-abd_r * 0.8, 0.0, 0.0]),
+            &[[-1.0, 0.0, 0.6], [0.0, 0.0, 1.0], [1.0, 0.0, 0.5]],
+            Y,
+            &vec![0.2; tail],
+            &taper(0.085, 0.06, tail),
+            &[sym(0.35, 0.2, 0.1)],
+        );
         b.contact(*t.last().unwrap_or(&abd), tail, legs[0][2]);
     }
     b.contact(legs[0][2], 3, legs[2][2]);
@@ -597,7 +777,16 @@ fn spider(name: &str, ceph_r: f64, abd_r: f64, leg_len: f64, leg_r: f64, tail: u
 fn crab(name: &str) -> BodyPlan {
     let mut plan = BodyPlan::new(name, "crab", BLEND);
     let hz = 0.35;
-    let body = plan.add("body", None, [0.0, -0.35, hz], Y, X, 0.7, (0.26, 0.26), FIXED);
+    let body = plan.add(
+        "body",
+        None,
+        [0.0, -0.35, hz],
+        Y,
+        X,
+        0.7,
+        (0.26, 0.26),
+        FIXED,
+    );
     let mut legs = Vec::new();
     for k in 0..4 {
         for s in [-1.0f64, 1.0] {
@@ -636,10 +825,27 @@ fn crab(name: &str) -> BodyPlan {
     plan
 }
 
-fn tentacled(name: &str, arms: usize, segs: usize, head_r: f64, arm_r: f64, arm_len: f64, mantle: bool) -> BodyPlan {
+fn tentacled(
+    name: &str,
+    arms: usize,
+    segs: usize,
+    head_r: f64,
+    arm_r: f64,
+    arm_len: f64,
+    mantle: bool,
+) -> BodyPlan {
     let mut b = BodyPlan::new(name, "tentacled", BLEND);
     let hz = arm_len * 0.9;
-    let head = b.add("head", None, [0.0, 0.0, hz], Z, X, if mantle { 0.7 } else { head_r * 0.6 }, (head_r, if mantle { head_r * 0.5 } else { head_r * 0.9 }), FIXED);
+    let head = b.add(
+        "head",
+        None,
+        [0.0, 0.0, hz],
+        Z,
+        X,
+        if mantle { 0.7 } else { head_r * 0.6 },
+        (head_r, if mantle { head_r * 0.5 } else { head_r * 0.9 }),
+        FIXED,
+    );
     let mut ts = Vec::new();
     for k in 0..arms {
         let a = std::f64::consts::TAU * k as f64 / arms as f64;
@@ -670,12 +876,30 @@ fn tentacled(name: &str, arms: usize, segs: usize, head_r: f64, arm_r: f64, arm_
 
 fn starfish(name: &str, arms: usize, arm_len: f64, arm_r: f64, segs: usize) -> BodyPlan {
     let mut b = BodyPlan::new(name, "starfish", BLEND);
-    let disc = b.add("disc", None, [0.0, 0.0, -arm_r * 0.3], Z, X, arm_r * 0.6, (arm_r * 1.9, arm_r * 1.6), FIXED);
+    let disc = b.add(
+        "disc",
+        None,
+        [0.0, 0.0, -arm_r * 0.3],
+        Z,
+        X,
+        arm_r * 0.6,
+        (arm_r * 1.9, arm_r * 1.6),
+        FIXED,
+    );
     let mut ts = Vec::new();
     for k in 0..arms {
         let a = std::f64::consts::TAU * k as f64 / arms as f64;
         let out = [a.cos(), a.sin(), 0.0];
-        let t = b.limb("arm", disc, scale(out, arm_r), &[out], Z, &vec![arm_len / segs as f64; segs], &taper(arm_r * 1.2, arm_r * 0.55, segs), &[sym(0.45, 0.25, 0.3)]);
+        let t = b.limb(
+            "arm",
+            disc,
+            scale(out, arm_r),
+            &[out],
+            Z,
+            &vec![arm_len / segs as f64; segs],
+            &taper(arm_r * 1.2, arm_r * 0.55, segs),
+            &[sym(0.45, 0.25, 0.3)],
+        );
         ts.push(t);
     }
     b.contact(ts[0][segs - 1], segs, ts[1][segs - 1]);
@@ -686,21 +910,72 @@ fn starfish(name: &str, arms: usize, arm_len: f64, arm_r: f64, segs: usize) -> B
 fn bird(name: &str, neck_len: f64, leg_len: f64, leg_r: f64) -> BodyPlan {
     let mut b = BodyPlan::new(name, "bird", BLEND);
     let hz = leg_len + 0.15;
-    let body = b.add("body", None, [-0.3, 0.0, hz], [1.0, 0.0, 0.25], Y, 0.6, (0.17, 0.22), FIXED);
+    let body = b.add(
+        "body",
+        None,
+        [-0.3, 0.0, hz],
+        [1.0, 0.0, 0.25],
+        Y,
+        0.6,
+        (0.17, 0.22),
+        FIXED,
+    );
     let front = b.tip_w(body);
-    let neck = b.add("neck", Some(body), front, [0.4, 0.0, 1.0], Y, neck_len, (0.1, 0.075), sym(0.6, 0.5, 0.5));
+    let neck = b.add(
+        "neck",
+        Some(body),
+        front,
+        [0.4, 0.0, 1.0],
+        Y,
+        neck_len,
+        (0.1, 0.075),
+        sym(0.6, 0.5, 0.5),
+    );
     let nt = b.tip_w(neck);
-    let head = b.add("head", Some(neck), nt, X, Y, 0.15, (0.11, 0.1), sym(0.5, 0.4, 0.5));
+    let head = b.add(
+        "head",
+        Some(neck),
+        nt,
+        X,
+        Y,
+        0.15,
+        (0.11, 0.1),
+        sym(0.5, 0.4, 0.5),
+    );
     let ht = b.tip_w(head);
     b.cone_w(head, ht, add(ht, [0.2, 0.0, -0.03]), 0.07, 0.05);
     let mut wings = Vec::new();
     let mut legs = Vec::new();
     for s in [-1.0f64, 1.0] {
-        let w = b.limb("wing", body, [0.05, s * 0.15, hz + 0.12], &[[-0.3, s, 0.2], [-0.5, s, 0.0]], X, &[0.35, 0.35, 0.3], &[0.085, 0.075, 0.065, 0.05], &[sym(0.5, 0.4, 0.3), sym(0.6, 0.3, 0.2)]);
+        let w = b.limb(
+            "wing",
+            body,
+            [0.05, s * 0.15, hz + 0.12],
+            &[[-0.3, s, 0.2], [-0.5, s, 0.0]],
+            X,
+            &[0.35, 0.35, 0.3],
+            &[0.085, 0.075, 0.065, 0.05],
+            &[sym(0.5, 0.4, 0.3), sym(0.6, 0.3, 0.2)],
+        );
         wings.push(w[2]);
-        let l = b.limb("leg", body, [0.0, s * 0.09, hz - 0.12], &[[0.1, 0.0, -1.0]], Y, &[leg_len * 0.5, leg_len * 0.5], &[leg_r, leg_r * 0.85, leg_r * 0.8], &[sym(0.5, 0.2, 0.2), hinge(-1.2, 0.0, 0.1)]);
+        let l = b.limb(
+            "leg",
+            body,
+            [0.0, s * 0.09, hz - 0.12],
+            &[[0.1, 0.0, -1.0]],
+            Y,
+            &[leg_len * 0.5, leg_len * 0.5],
+            &[leg_r, leg_r * 0.85, leg_r * 0.8],
+            &[sym(0.5, 0.2, 0.2), hinge(-1.2, 0.0, 0.1)],
+        );
         let t = b.tip_w(l[1]);
-        b.cone_w(l[1], t, add(t, [0.18, s * 0.03, 0.0]), leg_r * 0.8, leg_r * 0.7);
+        b.cone_w(
+            l[1],
+            t,
+            add(t, [0.18, s * 0.03, 0.0]),
+            leg_r * 0.8,
+            leg_r * 0.7,
+        );
         legs.push(l[1]);
     }
     b.cone_w(body, [-0.3, 0.0, hz], [-0.6, 0.0, hz - 0.05], 0.12, 0.07);
@@ -712,20 +987,59 @@ fn bird(name: &str, neck_len: f64, leg_len: f64, leg_r: f64) -> BodyPlan {
 
 fn bat(name: &str) -> BodyPlan {
     let mut b = BodyPlan::new(name, "bat", BLEND);
-    let body = b.add("body", None, [0.0, 0.0, 0.0], Z, X, 0.45, (0.14, 0.16), FIXED);
+    let body = b.add(
+        "body",
+        None,
+        [0.0, 0.0, 0.0],
+        Z,
+        X,
+        0.45,
+        (0.14, 0.16),
+        FIXED,
+    );
     b.ball_w(body, [0.0, 0.0, 0.6], 0.12);
     for s in [-1.0f64, 1.0] {
         b.cone_w(body, [0.0, 0.0, 0.66], [s * 0.08, 0.0, 0.82], 0.05, 0.04);
     }
     let mut tips = Vec::new();
     for s in [-1.0f64, 1.0] {
-        let arm = b.limb("arm", body, [s * 0.14, 0.0, 0.38], &[[s, 0.0, 0.3]], Y, &[0.35, 0.35], &[0.07, 0.06, 0.055], &[sym(0.6, 0.4, 0.3), hinge(-1.0, 0.3, 0.2)]);
+        let arm = b.limb(
+            "arm",
+            body,
+            [s * 0.14, 0.0, 0.38],
+            &[[s, 0.0, 0.3]],
+            Y,
+            &[0.35, 0.35],
+            &[0.07, 0.06, 0.055],
+            &[sym(0.6, 0.4, 0.3), hinge(-1.0, 0.3, 0.2)],
+        );
         let t = b.tip_w(arm[1]);
-        for (k, d) in [[s, 0.0, 0.6], [s, 0.0, 0.0], [s, 0.0, -0.6]].iter().enumerate() {
-            let f = b.limb(&format!("finger{k}"), arm[1], t, &[*d], Y, &[0.3, 0.25], &[0.05, 0.045, 0.04], &[sym(0.3, 0.2, 0.1)]);
+        for (k, d) in [[s, 0.0, 0.6], [s, 0.0, 0.0], [s, 0.0, -0.6]]
+            .iter()
+            .enumerate()
+        {
+            let f = b.limb(
+                &format!("finger{k}"),
+                arm[1],
+                t,
+                &[*d],
+                Y,
+                &[0.3, 0.25],
+                &[0.05, 0.045, 0.04],
+                &[sym(0.3, 0.2, 0.1)],
+            );
             tips.push(f[1]);
         }
-        b.limb("leg", body, [s * 0.07, 0.0, 0.0], &[[s * 0.4, 0.0, -1.0]], Y, &[0.22, 0.2], &[0.055, 0.05, 0.045], &[sym(0.5, 0.3, 0.2)]);
+        b.limb(
+            "leg",
+            body,
+            [s * 0.07, 0.0, 0.0],
+            &[[s * 0.4, 0.0, -1.0]],
+            Y,
+            &[0.22, 0.2],
+            &[0.055, 0.05, 0.045],
+            &[sym(0.5, 0.3, 0.2)],
+        );
     }
     b.contact(tips[0], 2, tips[1]);
     b.contact(tips[3], 2, tips[4]);
@@ -746,7 +1060,16 @@ fn dragon(name: &str) -> BodyPlan {
     let hz = p.leg_len + p.body_r * 0.4;
     let mut wings = Vec::new();
     for s in [-1.0f64, 1.0] {
-        let w = b.limb("wing", body, [0.6, s * 0.15, hz + 0.15], &[[0.0, s, 0.6], [-0.4, s, 0.0]], X, &[0.35, 0.35, 0.3], &[0.08, 0.07, 0.06, 0.05], &[sym(0.5, 0.4, 0.3)]);
+        let w = b.limb(
+            "wing",
+            body,
+            [0.6, s * 0.15, hz + 0.15],
+            &[[0.0, s, 0.6], [-0.4, s, 0.0]],
+            X,
+            &[0.35, 0.35, 0.3],
+            &[0.08, 0.07, 0.06, 0.05],
+            &[sym(0.5, 0.4, 0.3)],
+        );
         wings.push(w[2]);
     }
     b.contact(wings[0], 3, wings[1]);
@@ -756,12 +1079,30 @@ fn dragon(name: &str) -> BodyPlan {
 
 fn snake(name: &str, segs: usize, r: f64, seg_len: f64) -> BodyPlan {
     let mut b = BodyPlan::new(name, "snake", BLEND);
-    let root = b.add("s0", None, [0.0, 0.0, 0.0], X, Z, seg_len, (r * 0.6, r), FIXED);
-    let body = b.limb("s", root, [seg_len, 0.0, 0.0], &[X], Z, &vec![seg_len; segs - 1], &{
-        let mut v = vec![r; segs];
-        v[segs - 1] = r * 1.25;
-        v
-    }, &[sym(0.3, 0.45, 0.2)]);
+    let root = b.add(
+        "s0",
+        None,
+        [0.0, 0.0, 0.0],
+        X,
+        Z,
+        seg_len,
+        (r * 0.6, r),
+        FIXED,
+    );
+    let body = b.limb(
+        "s",
+        root,
+        [seg_len, 0.0, 0.0],
+        &[X],
+        Z,
+        &vec![seg_len; segs - 1],
+        &{
+            let mut v = vec![r; segs];
+            v[segs - 1] = r * 1.25;
+            v
+        },
+        &[sym(0.3, 0.45, 0.2)],
+    );
     let last = *body.last().unwrap_or(&root);
     let t = b.tip_w(last);
     b.ball_w(last, t, r * 1.3);
@@ -774,7 +1115,16 @@ fn snake(name: &str, segs: usize, r: f64, seg_len: f64) -> BodyPlan {
 fn caterpillar(name: &str) -> BodyPlan {
     let mut b = BodyPlan::new(name, "snake", BLEND);
     let root = b.add("s0", None, [0.0, 0.0, 0.2], X, Z, 0.22, (0.14, 0.15), FIXED);
-    let body = b.limb("s", root, [0.22, 0.0, 0.2], &[X], Z, &[0.22; 7], &[0.15; 8], &[sym(0.3, 0.4, 0.2)]);
+    let body = b.limb(
+        "s",
+        root,
+        [0.22, 0.0, 0.2],
+        &[X],
+        Z,
+        &[0.22; 7],
+        &[0.15; 8],
+        &[sym(0.3, 0.4, 0.2)],
+    );
     for (k, &s) in body.iter().enumerate().step_by(2) {
         let p = b.rest_frame(s).0;
         for side in [-1.0f64, 1.0] {
@@ -798,10 +1148,31 @@ fn hand(name: &str, fingers: usize, r: f64, finger_len: f64) -> BodyPlan {
         let x = x0 + gap * k as f64;
         b.cone_w(palm, [x * 0.4, 0.0, 0.1], [x, 0.0, 0.75], r * 1.5, r * 1.2);
         let len = finger_len * (1.0 - 0.15 * ((k as f64 - (fingers as f64 - 1.0) * 0.6).abs()));
-        let f = b.limb("finger", palm, [x, 0.0, 0.75], &[Z], X, &[0.4 * len, 0.33 * len, 0.27 * len], &taper(r, r * 0.8, 3), &[[[-1.3, 0.2], [-0.06, 0.06], [-0.05, 0.05]], hinge(-1.5, 0.0, 0.03)]);
+        let f = b.limb(
+            "finger",
+            palm,
+            [x, 0.0, 0.75],
+            &[Z],
+            X,
+            &[0.4 * len, 0.33 * len, 0.27 * len],
+            &taper(r, r * 0.8, 3),
+            &[
+                [[-1.3, 0.2], [-0.06, 0.06], [-0.05, 0.05]],
+                hinge(-1.5, 0.0, 0.03),
+            ],
+        );
         tips.push(f[2]);
     }
-    let th = b.limb("thumb", palm, [x0 - r, 0.0, 0.3], &[[-1.0, -0.5, 0.8], [-0.3, -0.6, 1.0]], X, &[0.3, 0.28, 0.22], &taper(r * 1.15, r * 0.85, 3), &[sym(0.6, 0.5, 0.3), hinge(-1.0, 0.2, 0.1)]);
+    let th = b.limb(
+        "thumb",
+        palm,
+        [x0 - r, 0.0, 0.3],
+        &[[-1.0, -0.5, 0.8], [-0.3, -0.6, 1.0]],
+        X,
+        &[0.3, 0.28, 0.22],
+        &taper(r * 1.15, r * 0.85, 3),
+        &[sym(0.6, 0.5, 0.3), hinge(-1.0, 0.2, 0.1)],
+    );
     b.contact(tips[0], 3, th[2]);
     b.contact(tips[1.min(fingers - 1)], 3, th[2]);
     b
@@ -809,10 +1180,46 @@ fn hand(name: &str, fingers: usize, r: f64, finger_len: f64) -> BodyPlan {
 
 fn pliers(name: &str, r: f64, len: f64) -> BodyPlan {
     let mut b = BodyPlan::new(name, "pliers", BLEND);
-    let a = b.add("jaw_a", None, [0.0, 0.0, 0.0], [1.0, 0.07, 0.0], Z, 0.5 * len, (r * 1.1, r * 0.6), FIXED);
-    let ah = b.limb("handle_a", a, [0.0, 0.0, 0.0], &[[-0.5, -0.2, 0.0], [-0.6, 0.08, 0.0]], Z, &[0.55 * len, 0.6 * len], &[r, r * 0.9, r * 0.85], &[FIXED]);
-    let bj = b.add("jaw_b", Some(a), [0.0, 0.0, 0.0], [1.0, -0.07, 0.0], Z, 0.5 * len, (r * 1.1, r * 0.6), hinge(-0.12, 0.5, 0.0));
-    let bh = b.limb("handle_b", bj, [0.0, 0.0, 0.0], &[[-0.5, 0.2, 0.0], [-0.6, -0.08, 0.0]], Z, &[0.55 * len, 0.6 * len], &[r, r * 0.9, r * 0.85], &[FIXED]);
+    let a = b.add(
+        "jaw_a",
+        None,
+        [0.0, 0.0, 0.0],
+        [1.0, 0.07, 0.0],
+        Z,
+        0.5 * len,
+        (r * 1.1, r * 0.6),
+        FIXED,
+    );
+    let ah = b.limb(
+        "handle_a",
+        a,
+        [0.0, 0.0, 0.0],
+        &[[-0.5, -0.2, 0.0], [-0.6, 0.08, 0.0]],
+        Z,
+        &[0.55 * len, 0.6 * len],
+        &[r, r * 0.9, r * 0.85],
+        &[FIXED],
+    );
+    let bj = b.add(
+        "jaw_b",
+        Some(a),
+        [0.0, 0.0, 0.0],
+        [1.0, -0.07, 0.0],
+        Z,
+        0.5 * len,
+        (r * 1.1, r * 0.6),
+        hinge(-0.12, 0.5, 0.0),
+    );
+    let bh = b.limb(
+        "handle_b",
+        bj,
+        [0.0, 0.0, 0.0],
+        &[[-0.5, 0.2, 0.0], [-0.6, -0.08, 0.0]],
+        Z,
+        &[0.55 * len, 0.6 * len],
+        &[r, r * 0.9, r * 0.85],
+        &[FIXED],
+    );
     b.contact(bh[1], 3, ah[1]);
     b
 }
@@ -823,15 +1230,46 @@ fn scissors(name: &str) -> BodyPlan {
     let mut ring_bones = Vec::new();
     let mut parent = None;
     for s in [1.0f64, -1.0] {
-        let blade = b.add(if s > 0.0 { "blade_a" } else { "blade_b" }, parent, [0.0, 0.0, 0.0], [1.0, s * 0.06, 0.0], Z, 1.0, (r * 1.2, 0.045), if parent.is_none() { FIXED } else { hinge(-0.1, 0.6, 0.0) });
+        let blade = b.add(
+            if s > 0.0 { "blade_a" } else { "blade_b" },
+            parent,
+            [0.0, 0.0, 0.0],
+            [1.0, s * 0.06, 0.0],
+            Z,
+            1.0,
+            (r * 1.2, 0.045),
+            if parent.is_none() {
+                FIXED
+            } else {
+                hinge(-0.1, 0.6, 0.0)
+            },
+        );
         let sh_dir = normalize([-1.0, -s * 0.45, 0.0]);
-        let shank = b.add("shank", Some(blade), [0.0, 0.0, 0.0], sh_dir, Z, 0.3, (r * 1.1, r), FIXED);
+        let shank = b.add(
+            "shank",
+            Some(blade),
+            [0.0, 0.0, 0.0],
+            sh_dir,
+            Z,
+            0.3,
+            (r * 1.1, r),
+            FIXED,
+        );
         let st = b.tip_w(shank);
         let (major, minor) = (0.16, 0.055);
         let c = add(st, scale(sh_dir, major));
         b.ring_w(shank, c, Z, major, minor);
         let far = add(st, scale(sh_dir, 2.0 * major));
-        let marker = b.add("ring_edge", Some(shank), far, sh_dir, Z, 0.0, (minor, minor), FIXED);
+        let marker = b.add(
+            "ring_edge",
+            Some(shank),
+            far,
+            sh_dir,
+            Z,
+            0.0,
+            (minor, minor),
+            FIXED,
+        );
         ring_bones.push(marker);
         parent = Some(blade);
     }
@@ -842,7 +1280,16 @@ fn scissors(name: &str) -> BodyPlan {
 fn glasses(name: &str, lens_r: f64, temple_len: f64) -> BodyPlan {
     let mut b = BodyPlan::new(name, "glasses", BLEND);
     let minor = 0.05;
-    let bridge = b.add("bridge", None, [-0.16, 0.0, 0.0], X, Z, 0.32, (0.05, 0.05), FIXED);
+    let bridge = b.add(
+        "bridge",
+        None,
+        [-0.16, 0.0, 0.0],
+        X,
+        Z,
+        0.32,
+        (0.05, 0.05),
+        FIXED,
+    );
     let mut temples = Vec::new();
     for s in [-1.0f64, 1.0] {
         let cx = s * (0.16 + lens_r - minor * 0.5);
@@ -850,10 +1297,32 @@ fn glasses(name: &str, lens_r: f64, temple_len: f64) -> BodyPlan {
         let edge = [s * (0.16 + 2.0 * lens_r - minor), 0.0, 0.0];
         let hinge_at = [s * (0.16 + 2.0 * lens_r), 0.15, 0.0];
         b.cone_w(bridge, edge, hinge_at, 0.05, 0.05);
-        let lim = if s < 0.0 { hinge(-1.3, 0.15, 0.0) } else { hinge(-0.15, 1.3, 0.0) };
-        let t = b.add("temple", Some(bridge), hinge_at, Y, Z, temple_len, (0.05, 0.045), lim);
+        let lim = if s < 0.0 {
+            hinge(-1.3, 0.15, 0.0)
+        } else {
+            hinge(-0.15, 1.3, 0.0)
+        };
+        let t = b.add(
+            "temple",
+            Some(bridge),
+            hinge_at,
+            Y,
+            Z,
+            temple_len,
+            (0.05, 0.045),
+            lim,
+        );
         let tt = b.tip_w(t);
-        b.add("earpiece", Some(t), tt, [0.0, 0.4, -1.0], Z, 0.2, (0.045, 0.045), sym(0.1, 0.1, 0.0));
+        b.add(
+            "earpiece",
+            Some(t),
+            tt,
+            [0.0, 0.4, -1.0],
+            Z,
+            0.2,
+            (0.045, 0.045),
+            sym(0.1, 0.1, 0.0),
+        );
         temples.push(t);
     }
     b.contact(temples[0], 1, temples[1]);
@@ -863,14 +1332,36 @@ fn glasses(name: &str, lens_r: f64, temple_len: f64) -> BodyPlan {
 
 fn compass(name: &str, leg_len: f64, r: f64, spread: f64) -> BodyPlan {
     let mut b = BodyPlan::new(name, "compass", BLEND);
-    let head = b.add("head", None, [0.0, 0.0, 0.0], Z, X, 0.15, (r * 1.6, r * 1.2), FIXED);
+    let head = b.add(
+        "head",
+        None,
+        [0.0, 0.0, 0.0],
+        Z,
+        X,
+        0.15,
+        (r * 1.6, r * 1.2),
+        FIXED,
+    );
     let mut legs = Vec::new();
     for s in [-1.0f64, 1.0] {
         // Positive bend opens the left leg and closes the right one.
-        let lim: Limits = if s < 0.0 { hinge(-0.06, spread, 0.0) } else { hinge(-spread, 0.06, 0.0) };
+        let lim: Limits = if s < 0.0 {
+            hinge(-0.06, spread, 0.0)
+        } else {
+            hinge(-spread, 0.06, 0.0)
+        };
         // Bowed legs (the lower part turned inwards), so closing them makes the tips meet
         // while the middles stay apart: a loop.
-        let l = b.limb("leg", head, [s * r * 0.5, 0.0, 0.0], &[[s * spread * 0.7, 0.0, -1.0], [-s * 0.25, 0.0, -1.0]], Y, &[leg_len * 0.6, leg_len * 0.4], &[r * 1.1, r * 0.9, r * 0.7], &[lim, sym(0.1, 0.05, 0.0)]);
+        let l = b.limb(
+            "leg",
+            head,
+            [s * r * 0.5, 0.0, 0.0],
+            &[[s * spread * 0.7, 0.0, -1.0], [-s * 0.25, 0.0, -1.0]],
+            Y,
+            &[leg_len * 0.6, leg_len * 0.4],
+            &[r * 1.1, r * 0.9, r * 0.7],
+            &[lim, sym(0.1, 0.05, 0.0)],
+        );
         legs.push(l[1]);
     }
     b.contact(legs[0], 2, legs[1]);
@@ -885,16 +1376,47 @@ fn chain(name: &str, links: usize) -> BodyPlan {
     let mut markers = Vec::new();
     let mut x = 0.0;
     for i in 0..links {
-        let lim = if parent.is_none() { FIXED } else { sym(0.75, 0.75, 0.4) };
-        let bone = b.add(&format!("link{i}"), parent, [x, 0.0, 0.0], X, Y, step, (0.0, 0.0), lim);
+        let lim = if parent.is_none() {
+            FIXED
+        } else {
+            sym(0.75, 0.75, 0.4)
+        };
+        let bone = b.add(
+            &format!("link{i}"),
+            parent,
+            [x, 0.0, 0.0],
+            X,
+            Y,
+            step,
+            (0.0, 0.0),
+            lim,
+        );
         let axis = if i % 2 == 0 { Y } else { Z };
         b.ring_w(bone, [x + step * 0.5, 0.0, 0.0], axis, major, minor);
-        let m = b.add("edge", Some(bone), [x + step * 0.5 + major, 0.0, 0.0], X, Y, 0.0, (minor, minor), FIXED);
+        let m = b.add(
+            "edge",
+            Some(bone),
+            [x + step * 0.5 + major, 0.0, 0.0],
+            X,
+            Y,
+            0.0,
+            (minor, minor),
+            FIXED,
+        );
         markers.push(m);
         parent = Some(bone);
         x += step;
     }
-    let first = b.add("edge0", Some(0), [step * 0.5 - major, 0.0, 0.0], X, Y, 0.0, (minor, minor), FIXED);
+    let first = b.add(
+        "edge0",
+        Some(0),
+        [step * 0.5 - major, 0.0, 0.0],
+        X,
+        Y,
+        0.0,
+        (minor, minor),
+        FIXED,
+    );
     // Closing the chain into a loop: the last link's far edge onto the first link's near edge.
     b.contact(markers[links - 1], links, first);
     b.contact(markers[links - 1], links, markers[0]);
@@ -904,10 +1426,40 @@ fn chain(name: &str, links: usize) -> BodyPlan {
 
 fn lamp(name: &str) -> BodyPlan {
     let mut b = BodyPlan::new(name, "lamp", BLEND);
-    let base = b.add("base", None, [0.0, 0.0, 0.0], Z, X, 0.08, (0.3, 0.28), FIXED);
-    let arm = b.limb("arm", base, [0.0, 0.0, 0.08], &[[0.3, 0.0, 1.0], [1.0, 0.0, 0.3]], Y, &[0.8, 0.75], &[0.06, 0.055, 0.05], &[[[-0.6, 0.6], [-0.1, 0.1], [-1.5, 1.5]], hinge(-1.5, 0.8, 0.0)]);
+    let base = b.add(
+        "base",
+        None,
+        [0.0, 0.0, 0.0],
+        Z,
+        X,
+        0.08,
+        (0.3, 0.28),
+        FIXED,
+    );
+    let arm = b.limb(
+        "arm",
+        base,
+        [0.0, 0.0, 0.08],
+        &[[0.3, 0.0, 1.0], [1.0, 0.0, 0.3]],
+        Y,
+        &[0.8, 0.75],
+        &[0.06, 0.055, 0.05],
+        &[
+            [[-0.6, 0.6], [-0.1, 0.1], [-1.5, 1.5]],
+            hinge(-1.5, 0.8, 0.0),
+        ],
+    );
     let t = b.tip_w(arm[1]);
-    let head = b.add("shade", Some(arm[1]), t, [0.4, 0.0, -1.0], Y, 0.35, (0.07, 0.2), hinge(-0.8, 0.8, 0.3));
+    let head = b.add(
+        "shade",
+        Some(arm[1]),
+        t,
+        [0.4, 0.0, -1.0],
+        Y,
+        0.35,
+        (0.07, 0.2),
+        hinge(-0.8, 0.8, 0.3),
+    );
     b.contact(head, 3, base);
     b.contact(head, 3, arm[0]);
     b
@@ -915,13 +1467,53 @@ fn lamp(name: &str) -> BodyPlan {
 
 fn robot_arm(name: &str) -> BodyPlan {
     let mut b = BodyPlan::new(name, "robotarm", BLEND);
-    let base = b.add("base", None, [0.0, 0.0, 0.0], Z, X, 0.2, (0.25, 0.22), FIXED);
-    let turn = b.add("turret", Some(base), [0.0, 0.0, 0.2], Z, X, 0.15, (0.15, 0.15), [[0.0, 0.0], [0.0, 0.0], [-3.0, 3.0]]);
-    let arm = b.limb("arm", turn, [0.0, 0.0, 0.35], &[[0.2, 0.0, 1.0], [1.0, 0.0, 0.0], [1.0, 0.0, -0.5]], Y, &[0.7, 0.6, 0.2], &[0.1, 0.085, 0.075, 0.07], &[hinge(-0.9, 0.9, 0.0), hinge(-1.5, 1.0, 0.0), [[-1.0, 1.0], [-0.1, 0.1], [-1.5, 1.5]]]);
+    let base = b.add(
+        "base",
+        None,
+        [0.0, 0.0, 0.0],
+        Z,
+        X,
+        0.2,
+        (0.25, 0.22),
+        FIXED,
+    );
+    let turn = b.add(
+        "turret",
+        Some(base),
+        [0.0, 0.0, 0.2],
+        Z,
+        X,
+        0.15,
+        (0.15, 0.15),
+        [[0.0, 0.0], [0.0, 0.0], [-3.0, 3.0]],
+    );
+    let arm = b.limb(
+        "arm",
+        turn,
+        [0.0, 0.0, 0.35],
+        &[[0.2, 0.0, 1.0], [1.0, 0.0, 0.0], [1.0, 0.0, -0.5]],
+        Y,
+        &[0.7, 0.6, 0.2],
+        &[0.1, 0.085, 0.075, 0.07],
+        &[
+            hinge(-0.9, 0.9, 0.0),
+            hinge(-1.5, 1.0, 0.0),
+            [[-1.0, 1.0], [-0.1, 0.1], [-1.5, 1.5]],
+        ],
+    );
     let t = b.tip_w(arm[2]);
     let mut fingers = Vec::new();
     for s in [-1.0f64, 1.0] {
-        let f = b.add("finger", Some(arm[2]), add(t, [0.0, s * 0.05, 0.0]), [1.0, s * 0.6, -0.3], Z, 0.25, (0.055, 0.045), hinge(-0.4, 0.4, 0.0));
+        let f = b.add(
+            "finger",
+            Some(arm[2]),
+            add(t, [0.0, s * 0.05, 0.0]),
+            [1.0, s * 0.6, -0.3],
+            Z,
+            0.25,
+            (0.055, 0.045),
+            hinge(-0.4, 0.4, 0.0),
+        );
         fingers.push(f);
     }
     b.contact(fingers[0], 4, base);
@@ -931,20 +1523,65 @@ fn robot_arm(name: &str) -> BodyPlan {
 
 fn flower(name: &str) -> BodyPlan {
     let mut b = BodyPlan::new(name, "flower", BLEND);
-    let pot = b.add("root", None, [0.0, 0.0, 0.0], Z, X, 0.1, (0.09, 0.08), FIXED);
-    let stem = b.limb("stem", pot, [0.0, 0.0, 0.1], &[Z], X, &[0.45, 0.45, 0.4], &[0.075, 0.07, 0.065, 0.06], &[sym(0.3, 0.3, 0.3)]);
+    let pot = b.add(
+        "root",
+        None,
+        [0.0, 0.0, 0.0],
+        Z,
+        X,
+        0.1,
+        (0.09, 0.08),
+        FIXED,
+    );
+    let stem = b.limb(
+        "stem",
+        pot,
+        [0.0, 0.0, 0.1],
+        &[Z],
+        X,
+        &[0.45, 0.45, 0.4],
+        &[0.075, 0.07, 0.065, 0.06],
+        &[sym(0.3, 0.3, 0.3)],
+    );
     let top = b.tip_w(stem[2]);
-    let head = b.add("head", Some(stem[2]), top, Z, X, 0.08, (0.13, 0.13), sym(0.4, 0.4, 0.5));
+    let head = b.add(
+        "head",
+        Some(stem[2]),
+        top,
+        Z,
+        X,
+        0.08,
+        (0.13, 0.13),
+        sym(0.4, 0.4, 0.5),
+    );
     let ht = b.tip_w(head);
     for k in 0..6 {
         let a = std::f64::consts::TAU * k as f64 / 6.0;
         let out = [a.cos(), a.sin(), 0.25];
-        b.add("petal", Some(head), ht, out, Z, 0.35, (0.09, 0.06), sym(0.3, 0.2, 0.1));
+        b.add(
+            "petal",
+            Some(head),
+            ht,
+            out,
+            Z,
+            0.35,
+            (0.09, 0.06),
+            sym(0.3, 0.2, 0.1),
+        );
     }
     let mut leaves = Vec::new();
     for (k, s) in [(0usize, 1.0f64), (1, -1.0)] {
         let p = b.rest_frame(stem[k]).0;
-        let l = b.limb("leaf", stem[k], add(p, [0.0, 0.0, 0.2]), &[[s, 0.0, 0.6], [s, 0.0, 0.0]], Y, &[0.25, 0.25], &[0.065, 0.08, 0.05], &[sym(1.0, 0.7, 0.2)]);
+        let l = b.limb(
+            "leaf",
+            stem[k],
+            add(p, [0.0, 0.0, 0.2]),
+            &[[s, 0.0, 0.6], [s, 0.0, 0.0]],
+            Y,
+            &[0.25, 0.25],
+            &[0.065, 0.08, 0.05],
+            &[sym(1.0, 0.7, 0.2)],
+        );
         leaves.push(l[1]);
     }
     b.contact(leaves[0], 2, stem[1]);
@@ -956,17 +1593,48 @@ fn flower(name: &str) -> BodyPlan {
 
 fn tree(name: &str) -> BodyPlan {
     let mut b = BodyPlan::new(name, "tree", BLEND);
-    let trunk = b.add("trunk", None, [0.0, 0.0, 0.0], Z, X, 0.8, (0.14, 0.11), FIXED);
+    let trunk = b.add(
+        "trunk",
+        None,
+        [0.0, 0.0, 0.0],
+        Z,
+        X,
+        0.8,
+        (0.14, 0.11),
+        FIXED,
+    );
     let top = b.tip_w(trunk);
     let mut twigs = Vec::new();
     for k in 0..3 {
         let a = std::f64::consts::TAU * k as f64 / 3.0;
         let out = [a.cos(), a.sin(), 1.0];
-        let br = b.limb("branch", trunk, top, &[out], Z, &[0.45, 0.4], &[0.1, 0.085, 0.07], &[sym(0.35, 0.35, 0.2)]);
+        let br = b.limb(
+            "branch",
+            trunk,
+            top,
+            &[out],
+            Z,
+            &[0.45, 0.4],
+            &[0.1, 0.085, 0.07],
+            &[sym(0.35, 0.35, 0.2)],
+        );
         let bt = b.tip_w(br[1]);
         for s in [-1.0f64, 1.0] {
-            let d = [a.cos() - s * 0.6 * a.sin(), a.sin() + s * 0.6 * a.cos(), 0.5];
-            let t = b.add("twig", Some(br[1]), bt, d, Z, 0.3, (0.065, 0.055), sym(0.4, 0.4, 0.2));
+            let d = [
+                a.cos() - s * 0.6 * a.sin(),
+                a.sin() + s * 0.6 * a.cos(),
+                0.5,
+            ];
+            let t = b.add(
+                "twig",
+                Some(br[1]),
+                bt,
+                d,
+                Z,
+                0.3,
+                (0.065, 0.055),
+                sym(0.4, 0.4, 0.2),
+            );
             twigs.push(t);
         }
     }

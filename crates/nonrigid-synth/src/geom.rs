@@ -104,7 +104,11 @@ impl Rot {
         let z = normalize(dir);
         let mut x = sub(side, scale(z, dot(side, z)));
         if norm(x) < 1e-9 {
-            let alt = if z[0].abs() < 0.9 { [1.0, 0.0, 0.0] } else { [0.0, 1.0, 0.0] };
+            let alt = if z[0].abs() < 0.9 {
+                [1.0, 0.0, 0.0]
+            } else {
+                [0.0, 1.0, 0.0]
+            };
             x = sub(alt, scale(z, dot(alt, z)));
         }
         let x = normalize(x);

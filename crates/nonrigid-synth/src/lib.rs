@@ -62,7 +62,8 @@ impl BodyPlan {
 pub struct SynthParams {
     /// Number of classes (the first ones of the catalogue), 1 to [`NUM_CLASSES`].
     pub classes: usize,
-    /// Models per class (the first is the base model in its rest pose).
+    /// Models per class (the first is the base model in its rest pose, or a random pose if the
+    /// rest pose fails the checks at this vertex count).
     pub per_class: usize,
     /// How many of each class's models are topology-changed (the last ones); below `per_class`.
     pub topology_changed: usize,
@@ -105,7 +106,9 @@ pub enum SynthError {
     #[error("invalid parameters: {0}")]
     Params(String),
     /// No acceptable mesh was found for a model.
-    #[error("class {class} ({name}), model {member}: no valid mesh after {attempts} attempts: {reason}")]
+    #[error(
+        "class {class} ({name}), model {member}: no valid mesh after {attempts} attempts: {reason}"
+    )]
     Unmeshable {
         /// Class index.
         class: usize,
@@ -234,9 +237,21 @@ pub fn random_similarity(rng: &mut impl Rng) -> Similarity {
     let n = q.iter().map(|v| v * v).sum::<f64>().sqrt().max(1e-12);
     let [w, x, y, z] = q.map(|v| v / n);
     let rotation = Rot([
-        [1.0 - 2.0 * (y * y + z * z), 2.0 * (x * y - w * z), 2.0 * (x * z + w * y)],
-        [2.0 * (x * y + w * z), 1.0 - 2.0 * (x * x + z * z), 2.0 * (y * z - w * x)],
-        [2.0 * (x * z - w * y), 2.0 * (y * z + w * x), 1.0 - 2.0 * (x * x + y * y)],
+        [
+            1.0 - 2.0 * (y * y + z * z),
+            2.0 * (x * y - w * z),
+            2.0 * (x * z + w * y),
+        ],
+        [
+            2.0 * (x * y + w * z),
+            1.0 - 2.0 * (x * x + z * z),
+            2.0 * (y * z - w * x),
+        ],
+        [
+            2.0 * (x * z - w * y),
+            2.0 * (y * z + w * x),
+            1.0 - 2.0 * (x * x + y * y),
+        ],
     ]);
     let translation = std::array::from_fn(|_| rng.random_range(-1.0..1.0));
     let scale = rng.random_range(0.5f64.ln()..2.0f64.ln()).exp();
@@ -274,7 +289,11 @@ fn accept(mesh: &TriMesh, want_genus: usize, topology_changed: bool) -> Result<u
     if topology_changed == (g == want_genus) {
         return Err(format!(
             "genus {g} {} the base genus {want_genus}",
-            if topology_changed { "equals" } else { "differs from" }
+            if topology_changed {
+                "equals"
+            } else {
+                "differs from"
+            }
         ));
     }
     Ok(g)
@@ -364,7 +383,10 @@ pub fn generate_model(
 fn validate(p: &SynthParams) -> Result<(), SynthError> {
     let bad = |m: String| Err(SynthError::Params(m));
     if p.classes == 0 || p.classes > NUM_CLASSES {
-        return bad(format!("classes must be 1 to {NUM_CLASSES}, got {}", p.classes));
+        return bad(format!(
+            "classes must be 1 to {NUM_CLASSES}, got {}",
+            p.classes
+        ));
     }
     if p.per_class == 0 {
         return bad("per-class must be at least 1".into());
@@ -504,7 +526,8 @@ fn remove_stale(out: &Path, total: usize) -> Result<(), SynthError> {
         let Some(num) = name.strip_prefix('T').and_then(|s| s.strip_suffix(".off")) else {
             continue;
         };
-        if num.chars().all(|c| c.is_ascii_digit()) && num.parse::<usize>().is_ok_and(|i| i >= total) {
+        if num.chars().all(|c| c.is_ascii_digit()) && num.parse::<usize>().is_ok_and(|i| i >= total)
+        {
             let p = e.path();
             std::fs::remove_file(&p).map_err(io_err(&p))?;
         }

@@ -247,9 +247,7 @@ impl BodyPlan {
 
     /// Adds a tapered capsule in bone `b`'s frame.
     pub fn cone(&mut self, b: usize, a: V3, e: V3, ra: f64, rb: f64) {
-        self.bones[b]
-            .extras
-            .push(Prim::Cone { a, b: e, ra, rb });
+        self.bones[b].extras.push(Prim::Cone { a, b: e, ra, rb });
     }
 
     /// Adds a ring in bone `b`'s frame and counts it in the genus.

@@ -107,9 +107,8 @@ pub fn marching_tetrahedra(g: &Grid) -> TriMesh {
     let mut positions: Vec<V3> = Vec::new();
     let mut triangles: Vec<[u32; 3]> = Vec::new();
     let mut edge_vertex: HashMap<u64, u32> = HashMap::new();
-    let off: [usize; 8] = std::array::from_fn(|c| {
-        (c & 1) + nx * (((c >> 1) & 1) + ny * ((c >> 2) & 1))
-    });
+    let off: [usize; 8] =
+        std::array::from_fn(|c| (c & 1) + nx * (((c >> 1) & 1) + ny * ((c >> 2) & 1)));
     for k in 0..nz.saturating_sub(1) {
         for j in 0..ny.saturating_sub(1) {
             for i in 0..nx.saturating_sub(1) {
@@ -171,11 +170,7 @@ pub fn marching_tetrahedra(g: &Grid) -> TriMesh {
                         } else {
                             (outs[0], ins)
                         };
-                        let e = [
-                            (apex, others[0]),
-                            (apex, others[1]),
-                            (apex, others[2]),
-                        ];
+                        let e = [(apex, others[0]), (apex, others[1]), (apex, others[2])];
                         let m: Vec<V3> = e.iter().map(|&(x, y)| mid(x, y)).collect();
                         let nrm = crate::geom::cross(sub(m[1], m[0]), sub(m[2], m[0]));
                         let mut t: Vec<u32> = e.iter().map(|&(x, y)| vertex(x, y)).collect();

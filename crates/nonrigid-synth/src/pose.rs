@@ -261,9 +261,8 @@ mod tests {
             let plan = catalogue::class(c);
             let p = pose(&plan, &mut rng);
             for (b, a) in plan.bones.iter().zip(&p.angles) {
-                for k in 0..3 {
-                    let [lo, hi] = b.limits[k];
-                    assert!(a[k] >= lo && a[k] <= hi);
+                for (v, [lo, hi]) in a.iter().zip(b.limits) {
+                    assert!(*v >= lo && *v <= hi);
                 }
             }
         }

@@ -12,7 +12,7 @@ fn tiny() -> SynthParams {
         classes: 2,
         per_class: 3,
         topology_changed: 1,
-        vertices: 2000,
+        vertices: 3000,
         seed: 11,
     }
 }
@@ -47,7 +47,11 @@ fn tiny_benchmark_is_valid_complete_and_deterministic() {
     assert_eq!(s.models, 6);
     generate(&p, b.path(), |_, _| {}).unwrap();
     let fa = files(a.path());
-    assert_eq!(fa, files(b.path()), "same parameters must give the same bytes");
+    assert_eq!(
+        fa,
+        files(b.path()),
+        "same parameters must give the same bytes"
+    );
     assert!(!fa.contains_key("T99.off"));
     assert_eq!(fa.len(), 6 + 2);
 
@@ -76,7 +80,10 @@ fn tiny_benchmark_is_valid_complete_and_deterministic() {
             assert_eq!(genus, base, "T{id}");
         }
         let n = mesh.num_vertices() as f64;
-        assert!((n / p.vertices as f64 - 1.0).abs() <= 0.1, "T{id}: {n} vertices");
+        assert!(
+            (n / p.vertices as f64 - 1.0).abs() <= 0.1,
+            "T{id}: {n} vertices"
+        );
         let bones = nonrigid_synth::BodyPlan::class(m["class"].as_u64().unwrap() as usize)
             .bones
             .len();
@@ -95,7 +102,11 @@ fn tiny_benchmark_is_valid_complete_and_deterministic() {
     ids.sort();
     assert_eq!(ids, (0..6).collect::<Vec<_>>());
     // Shuffled: the class-major order is not kept.
-    let first: Vec<usize> = cla.classes[0].models.iter().map(|m| m.parse().unwrap()).collect();
+    let first: Vec<usize> = cla.classes[0]
+        .models
+        .iter()
+        .map(|m| m.parse().unwrap())
+        .collect();
     assert_ne!(first, vec![0, 1, 2]);
 
     // The dataset loader reads the SHREC layout back.

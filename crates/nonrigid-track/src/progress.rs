@@ -118,7 +118,10 @@ impl TrackProgress {
                 t.steps,
                 t.seconds,
                 if t.cache_hits + t.cache_misses > 0 {
-                    format!("  (cache: {} reused, {} computed)", t.cache_hits, t.cache_misses)
+                    format!(
+                        "  (cache: {} reused, {} computed)",
+                        t.cache_hits, t.cache_misses
+                    )
                 } else {
                     String::new()
                 }
@@ -171,7 +174,13 @@ impl Progress for TrackProgress {
 }
 
 /// Times a closure as a runner stage with a bar of `total` steps driven by the closure.
-pub fn timed<T>(p: &TrackProgress, family: &str, stage: &str, total: usize, f: impl FnOnce() -> T) -> T {
+pub fn timed<T>(
+    p: &TrackProgress,
+    family: &str,
+    stage: &str,
+    total: usize,
+    f: impl FnOnce() -> T,
+) -> T {
     p.set_family(family);
     p.start_stage(stage, total);
     let out = f();

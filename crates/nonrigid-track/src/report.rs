@@ -28,8 +28,9 @@ fn f4(x: Option<f64>) -> String {
 
 /// Mean of the five micro-averaged measures (the "best run" score).
 fn score(ev: &Evaluation) -> f64 {
-    ev.micro
-        .map_or(f64::NEG_INFINITY, |m| m.as_array().iter().sum::<f64>() / 5.0)
+    ev.micro.map_or(f64::NEG_INFINITY, |m| {
+        m.as_array().iter().sum::<f64>() / 5.0
+    })
 }
 
 /// The best run of each group (participant; each baseline is its own group), in run order.

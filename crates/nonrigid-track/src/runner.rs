@@ -253,8 +253,14 @@ fn load_validated(
         ));
     }
     let meshes: Vec<_> = v.meshes.into_iter().flatten().collect();
-    let shapes = timed(progress, "track", "hash meshes", 0, || ShapeSet::new(meshes));
-    Ok((shapes, v.bad.into_iter().map(|(_, b)| b).collect(), v.warnings))
+    let shapes = timed(progress, "track", "hash meshes", 0, || {
+        ShapeSet::new(meshes)
+    });
+    Ok((
+        shapes,
+        v.bad.into_iter().map(|(_, b)| b).collect(),
+        v.warnings,
+    ))
 }
 
 /// Loads the reference benchmark for runs that learn weights (only when one is selected).
@@ -302,12 +308,13 @@ fn compute_all(
     for (family, wanted) in plan(runs) {
         progress.set_family(family.id());
         let t0 = Instant::now();
-        let results = family
-            .compute(shapes, &wanted, ctx)
-            .map_err(|source| TrackError::Method {
-                family: family.id().to_string(),
-                source,
-            })?;
+        let results =
+            family
+                .compute(shapes, &wanted, ctx)
+                .map_err(|source| TrackError::Method {
+                    family: family.id().to_string(),
+                    source,
+                })?;
         let secs = t0.elapsed().as_secs_f64();
         for r in results {
             out.push((r, family.id().to_string(), family.params(), secs));
@@ -368,9 +375,13 @@ fn run_track_in_pool(opts: &TrackOptions, threads: usize) -> Result<TrackSummary
     let mut summaries = Vec::new();
     for (result, family, params, family_seconds) in computed {
         let t0 = Instant::now();
-        let m = timed(&progress, &family, &format!("matrix {}", result.name), 0, || {
-            result.matrix()
-        });
+        let m = timed(
+            &progress,
+            &family,
+            &format!("matrix {}", result.name),
+            0,
+            || result.matrix(),
+        );
         let matrix = DistMatrix::new(shapes.len(), m).map_err(|e| TrackError::Method {
             family: family.clone(),
             source: nonrigid_methods::MethodError::Failed(format!("run {}: {e}", result.name)),
@@ -378,10 +389,15 @@ fn run_track_in_pool(opts: &TrackOptions, threads: usize) -> Result<TrackSummary
         let path = opts.out.join(format!("{}.matrix", result.name));
         matrix.write_shrec(&path)?;
         let matrix_seconds = t0.elapsed().as_secs_f64();
-        let evaluation = timed(&progress, "track", &format!("evaluate {}", result.name), 0, || {
-            evaluate(&matrix, &ds.class_of, &ds.class_names)
-        });
-        let info = registry::find(&result.name).ok_or_else(|| TrackError::UnknownRun(result.name.clone()))?;
+        let evaluation = timed(
+            &progress,
+            "track",
+            &format!("evaluate {}", result.name),
+            0,
+            || evaluate(&matrix, &ds.class_of, &ds.class_names),
+        );
+        let info = registry::find(&result.name)
+            .ok_or_else(|| TrackError::UnknownRun(result.name.clone()))?;
         summaries.push(RunSummary {
             info,
             name: result.name.clone(),
@@ -419,7 +435,10 @@ fn run_track_in_pool(opts: &TrackOptions, threads: usize) -> Result<TrackSummary
     crate::report::write_report(&summary)?;
     summary.seconds = t_all.elapsed().as_secs_f64();
     if !opts.quiet {
-        eprint!("{}", nonrigid_eval::report::text_table(&evals, Default::default()));
+        eprint!(
+            "{}",
+            nonrigid_eval::report::text_table(&evals, Default::default())
+        );
         eprintln!(
             "wrote {} matrices, report.html and tables to {} in {:.1} s",
             summary.runs.len(),

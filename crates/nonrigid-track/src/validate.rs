@@ -39,7 +39,10 @@ pub fn usable(mesh: &TriMesh) -> Result<(), String> {
         return Err("the mesh has no faces".into());
     }
     if mesh.num_vertices() < 4 {
-        return Err(format!("the mesh has only {} vertices", mesh.num_vertices()));
+        return Err(format!(
+            "the mesh has only {} vertices",
+            mesh.num_vertices()
+        ));
     }
     if let Some(v) = mesh
         .positions

@@ -70,7 +70,15 @@ fn writes_every_file_and_resumes_from_its_cache() {
         assert!(out.path().join(f).is_file(), "{f} missing");
     }
     let html = std::fs::read_to_string(out.path().join("report.html")).unwrap();
-    for needle in ["Table 1", "Figure 8", "Figure 9", "Per-class", "per stage", "<svg", "0.8983"] {
+    for needle in [
+        "Table 1",
+        "Figure 8",
+        "Figure 9",
+        "Per-class",
+        "per stage",
+        "<svg",
+        "0.8983",
+    ] {
         assert!(html.contains(needle), "report lacks {needle}");
     }
     // Self-contained: nothing is loaded from elsewhere.
@@ -92,7 +100,11 @@ fn writes_every_file_and_resumes_from_its_cache() {
     let second = run_track(&opts).unwrap();
     assert_eq!((second.cache_hits, second.cache_misses), (36, 0));
     for (f, b) in files[..4].iter().zip(&before) {
-        assert_eq!(&std::fs::read(out.path().join(f)).unwrap(), b, "{f} differs");
+        assert_eq!(
+            &std::fs::read(out.path().join(f)).unwrap(),
+            b,
+            "{f} differs"
+        );
     }
 }
 
@@ -135,5 +147,8 @@ fn unknown_and_unimplemented_runs_are_refused() {
     assert!(matches!(run_track(&opts), Err(TrackError::UnknownRun(_))));
     // A Table 1 run that no family makes (HAPT is not part of this project's plan yet).
     opts.runs = RunSelection::parse("HAPT_run1");
-    assert!(matches!(run_track(&opts), Err(TrackError::NotImplemented(_))));
+    assert!(matches!(
+        run_track(&opts),
+        Err(TrackError::NotImplemented(_))
+    ));
 }

@@ -321,8 +321,9 @@ pub(crate) fn show(tok: &[u8]) -> String {
     }
 }
 
-/// Parses a finite f64 token; the error text names `what`.
-pub(crate) fn parse_coord(tok: &[u8], what: &str) -> Result<f64, String> {
+/// Parses a finite f64 token; the error text names `what` (formatted only on error, so the hot
+/// loops allocate nothing).
+pub(crate) fn parse_coord(tok: &[u8], what: std::fmt::Arguments<'_>) -> Result<f64, String> {
     let v: f64 = std::str::from_utf8(tok)
         .ok()
         .and_then(|s| s.parse().ok())
@@ -335,7 +336,7 @@ pub(crate) fn parse_coord(tok: &[u8], what: &str) -> Result<f64, String> {
 }
 
 /// Parses an integer token; the error text names `what`.
-pub(crate) fn parse_int(tok: &[u8], what: &str) -> Result<i64, String> {
+pub(crate) fn parse_int(tok: &[u8], what: std::fmt::Arguments<'_>) -> Result<i64, String> {
     std::str::from_utf8(tok)
         .ok()
         .and_then(|s| s.parse().ok())
@@ -344,7 +345,7 @@ pub(crate) fn parse_int(tok: &[u8], what: &str) -> Result<i64, String> {
 
 /// Parses a non-negative count that fits a u32 index.
 pub(crate) fn parse_count(tok: &[u8], what: &str) -> Result<usize, String> {
-    let v = parse_int(tok, what)?;
+    let v = parse_int(tok, format_args!("{what}"))?;
     if v < 0 {
         Err(format!("negative {what} {v}"))
     } else if v > u32::MAX as i64 {

@@ -70,7 +70,7 @@ pub fn read_obj(bytes: &[u8], path: &Path) -> Result<TriMesh, MeshError> {
                     let tok = t.next().ok_or_else(|| {
                         err(l, format!("vertex {i}: expected 3 coordinates, found {k}"))
                     })?;
-                    *c = parse_coord(tok, &format!("vertex {i}")).map_err(|r| err(l, r))?;
+                    *c = parse_coord(tok, format_args!("vertex {i}")).map_err(|r| err(l, r))?;
                 }
                 positions.push(p);
             }
@@ -81,7 +81,7 @@ pub fn read_obj(bytes: &[u8], path: &Path) -> Result<TriMesh, MeshError> {
                 let nv = positions.len();
                 for corner in t {
                     let vtok = corner.split(|&b| b == b'/').next().unwrap_or_default();
-                    let v = parse_int(vtok, &format!("face {f}")).map_err(|r| err(l, r))?;
+                    let v = parse_int(vtok, format_args!("face {f}")).map_err(|r| err(l, r))?;
                     let zero_based = match v {
                         0 => {
                             return Err(err(

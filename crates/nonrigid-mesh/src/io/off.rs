@@ -56,7 +56,7 @@ pub fn read_off(bytes: &[u8], path: &Path) -> Result<TriMesh, MeshError> {
         } else {
             (hline, rest)
         }
-    } else if parse_int(first, "").is_ok() {
+    } else if parse_int(first, format_args!("")).is_ok() {
         // The header keyword is optional: the first line holds the counts.
         (hline, tokens(header).collect())
     } else {
@@ -74,7 +74,7 @@ pub fn read_off(bytes: &[u8], path: &Path) -> Result<TriMesh, MeshError> {
     let nv = parse_count(counts[0], "vertex count").map_err(|r| err(count_line, r))?;
     let nf = parse_count(counts[1], "face count").map_err(|r| err(count_line, r))?;
     if let Some(ne) = counts.get(2) {
-        parse_int(ne, "edge count").map_err(|r| err(count_line, r))?;
+        parse_int(ne, format_args!("edge count")).map_err(|r| err(count_line, r))?;
     }
     // Refuse before allocating when the counts cannot fit in what is left of the file.
     let need = (nv as u128) * MIN_VERTEX_BYTES as u128 + (nf as u128) * MIN_FACE_BYTES as u128;
@@ -106,7 +106,7 @@ pub fn read_off(bytes: &[u8], path: &Path) -> Result<TriMesh, MeshError> {
                     format!("vertex {i}: expected 3 coordinates, found {k}"),
                 ));
             };
-            *c = parse_coord(tok, &format!("vertex {i}")).map_err(|r| err(l, r))?;
+            *c = parse_coord(tok, format_args!("vertex {i}")).map_err(|r| err(l, r))?;
         }
         positions.push(p);
     }
@@ -124,7 +124,7 @@ pub fn read_off(bytes: &[u8], path: &Path) -> Result<TriMesh, MeshError> {
         // The line has a token, so `next` succeeds.
         let n = parse_int(
             t.next().unwrap_or_default(),
-            &format!("face {f} vertex count"),
+            format_args!("face {f} vertex count"),
         )
         .map_err(|r| err(l, r))?;
         if n < 3 {
@@ -141,7 +141,7 @@ pub fn read_off(bytes: &[u8], path: &Path) -> Result<TriMesh, MeshError> {
                     format!("face {f} declares {n} vertices but lists {k}"),
                 ));
             };
-            let v = parse_int(tok, &format!("face {f}")).map_err(|r| err(l, r))?;
+            let v = parse_int(tok, format_args!("face {f}")).map_err(|r| err(l, r))?;
             poly.push(check_index(f, v, nv).map_err(|r| err(l, r))?);
         }
         push_fan(&poly, &mut triangles);

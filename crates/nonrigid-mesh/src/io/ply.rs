@@ -379,22 +379,25 @@ fn read_ascii_body<'a>(
     for (ei, e) in elements.iter().enumerate() {
         let is_vertex = roles.vertex.is_some_and(|(v, _)| v == ei);
         let face_list = roles.face.filter(|&(f, _)| f == ei).map(|(_, p)| p);
+        let ename = show(&e.name);
         for row in 0..e.count {
             let Some((l, line)) = lines.next_content(None) else {
                 return Err((
                     lines.line(),
                     format!(
-                        "file ends after {row} of {} \"{}\" rows (truncated file?)",
+                        "file ends after {row} of {} \"{ename}\" rows (truncated file?)",
                         e.count,
-                        show(&e.name)
                     ),
                 ));
             };
-            let what = format!("{} {row}", show(&e.name));
             let mut t = tokens(line);
             let next = |t: &mut dyn Iterator<Item = &'a [u8]>| {
-                t.next()
-                    .ok_or_else(|| (l, format!("{what}: fewer values than the header declares")))
+                t.next().ok_or_else(|| {
+                    (
+                        l,
+                        format!("{ename} {row}: fewer values than the header declares"),
+                    )
+                })
             };
             let mut p = [0.0; 3];
             for (pi, prop) in e.props.iter().enumerate() {
@@ -403,13 +406,14 @@ fn read_ascii_body<'a>(
                         let tok = next(&mut t)?;
                         if let Some((_, xyz)) = roles.vertex.filter(|_| is_vertex) {
                             if let Some(k) = xyz.iter().position(|&x| x == pi) {
-                                p[k] = parse_coord(tok, &what).map_err(|r| (l, r))?;
+                                p[k] = parse_coord(tok, format_args!("{ename} {row}"))
+                                    .map_err(|r| (l, r))?;
                             }
                         }
                     }
                     Prop::List { .. } => {
-                        let n = parse_count(next(&mut t)?, &format!("{what} list length"))
-                            .map_err(|r| (l, r))?;
+                        let n = parse_count(next(&mut t)?, "list length")
+                            .map_err(|r| (l, format!("{ename} {row}: {r}")))?;
                         if face_list == Some(pi) {
                             if n < 3 {
                                 return Err((
@@ -419,7 +423,8 @@ fn read_ascii_body<'a>(
                             }
                             poly.clear();
                             for _ in 0..n {
-                                let v = parse_int(next(&mut t)?, &what).map_err(|r| (l, r))?;
+                                let v = parse_int(next(&mut t)?, format_args!("{ename} {row}"))
+                                    .map_err(|r| (l, r))?;
                                 poly.push(check_index(row, v, nv).map_err(|r| (l, r))?);
                             }
                             push_fan(&poly, &mut out.triangles);
@@ -432,7 +437,10 @@ fn read_ascii_body<'a>(
                 }
             }
             if t.next().is_some() {
-                return Err((l, format!("{what}: more values than the header declares")));
+                return Err((
+                    l,
+                    format!("{ename} {row}: more values than the header declares"),
+                ));
             }
             if is_vertex {
                 out.positions.push(p);
@@ -523,7 +531,7 @@ fn read_binary_body(
                         pos += count.size();
                         if n < 0 {
                             return Err(format!(
-                                "\"{}\" row {row}: negative list length {n}",
+                                "{} {row}: negative list length {n}",
                                 show(&e.name)
                             ));
                         }

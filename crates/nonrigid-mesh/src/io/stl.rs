@@ -10,6 +10,7 @@
 use super::{parse_coord, parse_error, push_fan, show, tokens, Lines};
 use crate::{MeshError, TriMesh};
 use std::collections::HashMap;
+use std::hash::{BuildHasherDefault, Hasher};
 use std::io::Write;
 use std::path::Path;
 
@@ -51,16 +52,46 @@ pub fn read_stl(bytes: &[u8], path: &Path) -> Result<TriMesh, MeshError> {
     ))
 }
 
+/// A multiply-rotate hasher (the FxHash scheme) for coordinate bit patterns: several times
+/// faster than the default SipHash on the millions of corners of a large STL. Not resistant to
+/// deliberate collisions, which can only slow a hostile file down, not corrupt it.
+#[derive(Default)]
+struct FxHasher(u64);
+
+impl Hasher for FxHasher {
+    #[inline]
+    fn write(&mut self, bytes: &[u8]) {
+        for &b in bytes {
+            self.write_u64(b as u64);
+        }
+    }
+
+    #[inline]
+    fn write_u64(&mut self, x: u64) {
+        self.0 = (self.0.rotate_left(5) ^ x).wrapping_mul(0x51_7c_c1_b7_27_22_0a_95);
+    }
+
+    #[inline]
+    fn write_usize(&mut self, x: usize) {
+        self.write_u64(x as u64);
+    }
+
+    #[inline]
+    fn finish(&self) -> u64 {
+        self.0
+    }
+}
+
 /// Merges exactly equal positions into shared vertices.
 struct Welder {
-    index: HashMap<[u64; 3], u32>,
+    index: HashMap<[u64; 3], u32, BuildHasherDefault<FxHasher>>,
     positions: Vec<[f64; 3]>,
 }
 
 impl Welder {
     fn with_capacity(n: usize) -> Self {
         Welder {
-            index: HashMap::with_capacity(n),
+            index: HashMap::with_capacity_and_hasher(n, Default::default()),
             positions: Vec::with_capacity(n),
         }
     }
@@ -164,7 +195,7 @@ fn read_ascii(bytes: &[u8], path: &Path) -> Result<TriMesh, MeshError> {
                                 let tok = t.next().ok_or_else(|| {
                                     err(vl, format!("facet {f}: expected 3 coordinates, found {k}"))
                                 })?;
-                                *c = parse_coord(tok, &format!("facet {f}"))
+                                *c = parse_coord(tok, format_args!("facet {f}"))
                                     .map_err(|r| err(vl, r))?;
                             }
                             poly.push(weld.add(p));

@@ -124,14 +124,68 @@ pub fn pair_features(p1: V3, n1: V3, p2: V3, n2: V3) -> Option<[f64; 4]> {
 }
 
 /// The histogram bin (0..625) of a pair whose distance is divided by `d_max`, or `None` for a
-/// degenerate pair.
+/// degenerate pair. Same bins as quantising [`pair_features`], but without the `atan2`: the
+/// alpha bin follows from cos(alpha) against cos(pi/5) and cos(3 pi/5) and the sign of
+/// sin(alpha), compared on squares (this is the inner loop of the whole method).
+#[inline]
 pub fn pair_bin(p1: V3, n1: V3, p2: V3, n2: V3, d_max: f64) -> Option<usize> {
-    let [a, b, g, d] = pair_features(p1, n1, p2, n2)?;
-    let ia = bin(a, -std::f64::consts::PI, std::f64::consts::PI);
-    let ib = bin(b, -1.0, 1.0);
-    let ig = bin(g, -1.0, 1.0);
-    let id = bin(d / d_max, 0.0, 1.0);
+    let d = sub(p2, p1);
+    let dist2 = dot(d, d);
+    if dist2 <= 1e-24 {
+        return None;
+    }
+    let (ns, nt, d) = if dot(n1, d).abs() <= dot(n2, d).abs() {
+        (n1, n2, d)
+    } else {
+        (n2, n1, [-d[0], -d[1], -d[2]])
+    };
+    let v = cross(d, ns);
+    let vv = dot(v, v);
+    if vv <= 1e-24 * dist2 {
+        return None;
+    }
+    let dist = dist2.sqrt();
+    let inv_v = 1.0 / vv.sqrt();
+    let beta = dot(v, nt) * inv_v;
+    let gamma = dot(ns, d) / dist;
+    // alpha = atan2(y, x) with x = u.n2 and y = w.n2 (w = u x v / |v|).
+    let x = dot(ns, nt);
+    let y = dot(cross(ns, v), nt) * inv_v;
+    let r2 = x * x + y * y;
+    let (c1, c3) = (ALPHA_COS[0], ALPHA_COS[1]);
+    // |alpha| < pi/5  <=>  x > c1 r;  |alpha| < 3pi/5  <=>  x > c3 r (c3 < 0).
+    let tier = if r2 <= 1e-24 || (x > 0.0 && x * x > c1 * c1 * r2) {
+        0
+    } else if x >= 0.0 || x * x < c3 * c3 * r2 {
+        1
+    } else {
+        2
+    };
+    // floor((alpha + pi) / (2 pi) * 5): alpha = 0 is bin 2, positive angles bins 3 and 4.
+    let ia = match (tier, y >= 0.0) {
+        (0, _) => 2,
+        (1, true) => 3,
+        (1, false) => 1,
+        (_, true) => 4,
+        (_, false) => 0,
+    };
+    let ib = bin(beta, -1.0, 1.0);
+    let ig = bin(gamma, -1.0, 1.0);
+    let id = bin(dist / d_max, 0.0, 1.0);
     Some(((ia * BINS + ib) * BINS + ig) * BINS + id)
+}
+
+/// cos(pi/5) and cos(3 pi/5): the alpha bin edges folded onto |alpha|.
+const ALPHA_COS: [f64; 2] = [0.809_016_994_374_947_5, -0.309_016_994_374_947_4];
+
+/// The bin of quantised features (alpha in [-pi, pi], beta and gamma in [-1, 1], delta / d_max
+/// in [0, 1]); the reference for [`pair_bin`].
+pub fn feature_bin(f: [f64; 4], d_max: f64) -> usize {
+    let ia = bin(f[0], -std::f64::consts::PI, std::f64::consts::PI);
+    let ib = bin(f[1], -1.0, 1.0);
+    let ig = bin(f[2], -1.0, 1.0);
+    let id = bin(f[3] / d_max, 0.0, 1.0);
+    ((ia * BINS + ib) * BINS + ig) * BINS + id
 }
 
 /// An oriented point set: positions and unit normals, one per point.
@@ -223,6 +277,19 @@ impl<'a> LsfExtractor<'a> {
     /// single non-degenerate pair (all points coincident) gets the uniform histogram.
     pub fn lsf_into(&self, c: usize, out: &mut [f32]) {
         debug_assert_eq!(out.len(), LSF_DIM);
+        let (counts, total) = self.counts(c);
+        if total == 0 {
+            out.fill(1.0 / LSF_DIM as f32);
+        } else {
+            let inv = 1.0 / total as f64;
+            for (o, &k) in out.iter_mut().zip(counts.iter()) {
+                *o = (k as f64 * inv) as f32;
+            }
+        }
+    }
+
+    /// The pair counts of SOI `c` per bin and their total (the LSF is `counts / total`).
+    pub fn counts(&self, c: usize) -> ([u32; LSF_DIM], u32) {
         let (members, r) = self.soi_members(c);
         let mut counts = [0u32; LSF_DIM];
         let mut total = 0u32;
@@ -276,14 +343,7 @@ impl<'a> LsfExtractor<'a> {
                 }
             }
         }
-        if total == 0 {
-            out.fill(1.0 / LSF_DIM as f32);
-        } else {
-            let inv = 1.0 / total as f64;
-            for (o, &k) in out.iter_mut().zip(counts.iter()) {
-                *o = (k as f64 * inv) as f32;
-            }
-        }
+        (counts, total)
     }
 
     /// The LSF of SOI `c`.

@@ -6,14 +6,49 @@
 //!    scaled into a sphere of diameter 1 (centre and radius of the mesh's minimum bounding
 //!    sphere).
 //! 2. At every point a sphere of interest (SOI) with its own radius drawn from U[0.01, 0.15]
-//!    (per point, not per shape: the paper's "radius of each SOI is randomly selected"); its
-//!    625-D LSF, the surflet-pair histogram of Wahl et al. 2003 ([`lsf`]).
-//! 3. PCA 625 -> 64 fitted on a sample of the database's LSFs.
-//! 4. A diagonal GMM of 1,000 components on 250,000 LSF-64 vectors of the database.
-//! 5. Soft super-vector coding (Zhou et al. 2010): (64 + 1) x 1000 = 65,000 values; power
-//!    normalisation z <- sign(z)|z|^0.3 (paper eq. 4), then L2.
-//! 6. SV-LSF: cosine distance; SV-LSF_kpca50: dot-kernel PCA to 50 dimensions fitted on the
-//!    database's super vectors, then cosine distance. The paper's -(c+1)/2 ranks as 1 - c.
+//!    (per point, not per shape: the paper's "radius of each SOI is randomly selected", card 1
+//!    step 2); its 625-D LSF, the surflet-pair histogram of Wahl et al. 2003 ([`lsf`]). An SOI
+//!    with fewer than `min_neighbours` = 8 other points grows to its 8 nearest (our choice: at
+//!    r = 0.01 most SOIs would otherwise hold only their centre).
+//! 3. PCA 625 -> 64 fitted on 50,000 LSF rows sampled evenly over the shapes (not whitened);
+//!    the projection uses the histograms' sparse pair counts ([`SparseProjector`]).
+//! 4. A diagonal GMM ([`nonrigid_encode::gmm`], k-means initialised) of 1,000 components on
+//!    250,000 LSF-64 rows sampled evenly over the database's shapes. On a small database the
+//!    sample is all rows there are and K is capped at rows / 20 (noted in the run's notes).
+//! 5. Soft super-vector coding (Zhou et al. 2010; [`nonrigid_encode::supervector`], s = 1):
+//!    (64 + 1) x 1000 = 65,000 values; power normalisation z <- sign(z)|z|^0.3 (paper eq. 4),
+//!    then L2.
+//! 6. SV-LSF: cosine distance 1 - c; SV-LSF_kpca50: dot-kernel PCA to 50 dimensions (capped at
+//!    N - 1) fitted on the database's super vectors, then cosine distance. The paper's
+//!    -(c+1)/2 ranks exactly as 1 - c.
+//!
+//! **Pair rule.** The LSF's pair set is the largest unknown (card 1, step 3). We compared
+//! all pairs inside the SOI (sampled down to 2,000, delta / 2r) with centre-to-neighbour pairs
+//! (delta / r) on a synthetic benchmark (nonrigid-synth, 10 classes x 6 models, 3,000
+//! vertices, 59 meshes; `SvLsfParams::small()`: 1,000 points, K = 32; example
+//! `sv_lsf_bench`):
+//!
+//! | rule             | run           | NN     | FT     | ST     | DCG    |
+//! |------------------|---------------|--------|--------|--------|--------|
+//! | all pairs        | SV-LSF        | 0.9492 | 0.8297 | 0.9653 | 0.9306 |
+//! | all pairs        | SV-LSF_kpca50 | 0.9492 | 0.7932 | 0.9483 | 0.9263 |
+//! | centre-neighbour | SV-LSF        | 0.9153 | 0.8042 | 0.9280 | 0.9184 |
+//! | centre-neighbour | SV-LSF_kpca50 | 0.8983 | 0.7119 | 0.8958 | 0.8738 |
+//!
+//! All pairs wins on every measure and is the default ([`PairRule::AllPairs`]); it costs about
+//! 2.5 times as much per shape.
+//!
+//! **Caching.** Nothing is cached: a shape's LSF-625 is 5,000 x 625 f32 (12.5 MB, 15 GB for
+//! 1,200 shapes), too much disk for a per-mesh cache (the read-back time was not measured). The
+//! PCA sample is therefore recomputed for the few SOIs it needs (a seeded subset; an SOI's LSF
+//! depends only on the shape seed, so they are exactly the rows of the full pass), and the
+//! LSF-64 of all shapes are held in memory (N x 5,000 x 64 f32: 1.5 GB at 1,200 shapes) until
+//! each shape is encoded.
+//!
+//! **Seeds.** Each shape's sampling, radii and pair sampling use [`shape_seed`] (the run seed
+//! and the mesh's content hash), each SOI its own ChaCha stream, so results do not depend on
+//! thread scheduling or database order; the PCA/GMM row samples use the shape seeds and the
+//! GMM's k-means initialisation the run seed.
 
 pub mod lsf;
 
@@ -154,6 +189,87 @@ pub fn shape_lsf(mesh: &TriMesh, p: &LsfParams, seed: u64) -> Result<Features, S
     Ok(lsf_rows(&ex, &all))
 }
 
+/// PCA scores of LSFs computed from their sparse pair counts: a histogram of at most
+/// `max_pairs` pairs has few non-zero bins, so `C (h - mean)` costs a few hundred multiply-adds
+/// instead of 625 x 64 (the dense projection was a third of the per-shape time).
+pub struct SparseProjector {
+    q: usize,
+    /// Components transposed, `LSF_DIM x q`.
+    ct: Vec<f64>,
+    /// `-C mean`.
+    offset: Vec<f64>,
+}
+
+impl SparseProjector {
+    /// From a fitted, non-whitened PCA of LSF-625 rows.
+    pub fn new(pca: &Pca) -> Result<Self, MethodError> {
+        if pca.whiten || pca.dim != LSF_DIM {
+            return Err(MethodError::Failed(format!(
+                "sv-lsf: the LSF projection needs a non-whitened PCA of {LSF_DIM}-D rows, got {}-D (whiten {})",
+                pca.dim, pca.whiten
+            )));
+        }
+        let q = pca.n_components();
+        let mut ct = vec![0.0; LSF_DIM * q];
+        let mut offset = vec![0.0; q];
+        for m in 0..q {
+            let axis = &pca.components[m * LSF_DIM..(m + 1) * LSF_DIM];
+            for (j, &a) in axis.iter().enumerate() {
+                ct[j * q + m] = a;
+                offset[m] -= a * pca.mean[j];
+            }
+        }
+        Ok(SparseProjector { q, ct, offset })
+    }
+
+    /// Output dimension.
+    pub fn dim(&self) -> usize {
+        self.q
+    }
+
+    /// The scores of the LSF `counts / total` (uniform when `total` is 0, as
+    /// [`LsfExtractor::lsf_into`]) into `out` (length [`Self::dim`]).
+    pub fn project(&self, counts: &[u32; LSF_DIM], total: u32, out: &mut [f32]) {
+        let q = self.q;
+        let mut acc = self.offset.clone();
+        let (inv, uniform) = if total == 0 {
+            (1.0 / LSF_DIM as f64, true)
+        } else {
+            (1.0 / total as f64, false)
+        };
+        for (j, &k) in counts.iter().enumerate() {
+            if k == 0 && !uniform {
+                continue;
+            }
+            let w = if uniform { inv } else { k as f64 * inv };
+            for (a, &c) in acc.iter_mut().zip(&self.ct[j * q..(j + 1) * q]) {
+                *a += w * c;
+            }
+        }
+        for (o, a) in out.iter_mut().zip(acc) {
+            *o = a as f32;
+        }
+    }
+}
+
+/// The PCA-projected LSF of every SOI of `mesh` (`n_points x dim` rows).
+pub fn shape_lsf_projected(
+    mesh: &TriMesh,
+    p: &LsfParams,
+    seed: u64,
+    proj: &SparseProjector,
+) -> Result<Features, String> {
+    let pts = oriented_points(mesh, p.n_points, seed)?;
+    let ex = LsfExtractor::new(&pts, p, seed);
+    let q = proj.dim();
+    let mut f = Features::zeros(ex.len(), q);
+    f.data.par_chunks_mut(q).enumerate().for_each(|(c, row)| {
+        let (counts, total) = ex.counts(c);
+        proj.project(&counts, total, row);
+    });
+    Ok(f)
+}
+
 fn failed(stage: &str) -> impl Fn(nonrigid_encode::EncodeError) -> MethodError + '_ {
     move |e| MethodError::Failed(format!("sv-lsf {stage}: {e}"))
 }
@@ -229,9 +345,9 @@ impl SvLsf {
         drop(pca_train);
 
         // 2. LSF-64 of every SOI, kept per shape (N x Np x 64 f32: 1.5 GB at 1,200 x 5,000).
+        let proj = SparseProjector::new(&pca)?;
         let lsf64 = ctx.per_shape("sv-lsf: LSF", shapes, |i, mesh, _| {
-            let f = shape_lsf(mesh, &p.lsf, seeds[i]).map_err(bad(i))?;
-            pca.transform(&f).map_err(failed("PCA projection"))
+            shape_lsf_projected(mesh, &p.lsf, seeds[i], &proj).map_err(bad(i))
         })?;
 
         // 3. GMM on rows sampled evenly over the shapes.
@@ -380,4 +496,28 @@ impl Family for SvLsf {
 /// The family with the paper's parameters.
 pub fn family() -> Option<Box<dyn Family>> {
     Some(Box::new(SvLsf::default()))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nonrigid_mesh::primitives::torus;
+
+    #[test]
+    fn sparse_projection_equals_dense_pca() {
+        let mesh = torus(1.0, 0.3, 32, 12);
+        let p = LsfParams {
+            n_points: 600,
+            ..LsfParams::default()
+        };
+        let dense = shape_lsf(&mesh, &p, 4).unwrap();
+        let pca = Pca::fit(&dense, 16, false).unwrap();
+        let want = pca.transform(&dense).unwrap();
+        let got = shape_lsf_projected(&mesh, &p, 4, &SparseProjector::new(&pca).unwrap()).unwrap();
+        assert_eq!(got.rows(), 600);
+        for (a, b) in want.data.iter().zip(&got.data) {
+            assert!((a - b).abs() < 1e-5, "{a} vs {b}");
+        }
+        assert!(SparseProjector::new(&Pca::fit(&dense, 4, true).unwrap()).is_err());
+    }
 }

@@ -1,0 +1,113 @@
+//! Eigenpair and signature settings shared by every spectral run (CompactBoFHKS, FVF, Lai et al.,
+//! SG), so that all of them read each mesh's eigenpairs from one cache entry.
+//!
+//! Convention (`shared/methods/cards.md`, preamble): cotangent stiffness plus lumped mass,
+//! `k = 300` pairs (capped at the vertex count by the solver), default solver options. The cache
+//! key is the one [`nonrigid_spectral::eigen::eigenpairs_cached`] uses, so the `spectral` CLI
+//! command and the runs share entries too.
+//!
+//! [`shared_signatures`] caches the HKS (100 times), SI-HKS (6 frequencies on the HKS grid) and
+//! WKS (100 energies) of a mesh as f32, the inputs of CompactBoFHKS, FVF and Lai et al., so a
+//! family's second pass over the database reads them instead of reloading eigenpairs.
+
+use crate::family::{Context, MethodError};
+use nonrigid_mesh::TriMesh;
+use nonrigid_spectral::signatures::{hks, sihks, wks, HksParams, SihksParams, WksParams};
+use nonrigid_spectral::{EigenOptions, EigenPairs};
+use serde::{Deserialize, Serialize};
+
+/// The number of eigenpairs every SHREC'15 spectral run uses (paper 5.2, 5.6, 5.8).
+pub const SPECTRAL_K: usize = 300;
+
+/// The eigensolver options shared by all spectral runs, with `k` pairs.
+pub fn spectral_options(k: usize) -> EigenOptions {
+    EigenOptions::with_k(k)
+}
+
+/// Eigenpairs of mesh `index` (content hash `hash`) from the shared cache, computed once.
+pub fn shared_eigenpairs(
+    ctx: &Context,
+    index: usize,
+    mesh: &TriMesh,
+    hash: &str,
+    k: usize,
+) -> Result<EigenPairs, MethodError> {
+    let opts = spectral_options(k);
+    // Same key as `eigenpairs_cached`, so entries are shared with the spectral CLI command.
+    let key = format!("{hash}|cotangent|{}", opts.cache_key());
+    ctx.cached("eigen", &key, || {
+        let lb = nonrigid_spectral::laplacian::cotangent(mesh).map_err(|e| bad(index, e))?;
+        nonrigid_spectral::eigen::smallest_eigenpairs(&lb, &opts).map_err(|e| bad(index, e))
+    })
+}
+
+fn bad(index: usize, e: impl std::fmt::Display) -> MethodError {
+    MethodError::BadMesh {
+        index,
+        reason: e.to_string(),
+    }
+}
+
+/// Per-vertex spectral signatures of one mesh, `n x dim` row-major, stored as f32.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SpectralSignatures {
+    /// Number of vertices.
+    pub n: usize,
+    /// HKS, 100 log-spaced times in `[4 ln10 / lambda_k, 4 ln10 / lambda_2]` (`n x 100`).
+    pub hks: Vec<f32>,
+    /// SI-HKS on the same time grid, 6 lowest frequencies including DC (`n x 6`).
+    pub sihks: Vec<f32>,
+    /// WKS, 100 energies of Aubry et al.'s `compute_WKS.m` (`n x 100`).
+    pub wks: Vec<f32>,
+    /// Total surface area (sum of lumped masses).
+    pub area: f64,
+    /// Number of eigenpairs actually used (below `k` on small meshes).
+    pub pairs: usize,
+}
+
+/// Number of HKS times and WKS energies.
+pub const SIG_COUNT: usize = 100;
+/// Number of SI-HKS frequencies.
+pub const SIHKS_FREQS: usize = 6;
+
+impl SpectralSignatures {
+    /// The signatures of these eigenpairs (HKS, SI-HKS and WKS with the SHREC'15 settings).
+    pub fn from_pairs(pairs: &EigenPairs) -> Result<Self, nonrigid_spectral::SpectralError> {
+        let h = hks(pairs, &HksParams::default())?;
+        let s = sihks(
+            pairs,
+            &SihksParams {
+                frequencies: SIHKS_FREQS,
+                ..SihksParams::default()
+            },
+        )?;
+        let w = wks(pairs, &WksParams::default())?;
+        let f = |v: Vec<f64>| v.into_iter().map(|x| x as f32).collect::<Vec<f32>>();
+        Ok(SpectralSignatures {
+            n: pairs.n,
+            hks: f(h),
+            sihks: f(s),
+            wks: f(w),
+            area: pairs.total_area(),
+            pairs: pairs.k(),
+        })
+    }
+}
+
+/// The signatures of mesh `index` from the shared cache (eigenpairs from [`shared_eigenpairs`]).
+pub fn shared_signatures(
+    ctx: &Context,
+    index: usize,
+    mesh: &TriMesh,
+    hash: &str,
+    k: usize,
+) -> Result<SpectralSignatures, MethodError> {
+    let key = format!(
+        "spectral-sigs-v1;mesh={hash};{};hks={SIG_COUNT};sihks={SIHKS_FREQS};wks={SIG_COUNT}",
+        spectral_options(k).cache_key()
+    );
+    ctx.cached("spectral-sigs", &key, || {
+        let pairs = shared_eigenpairs(ctx, index, mesh, hash, k)?;
+        SpectralSignatures::from_pairs(&pairs).map_err(|e| bad(index, e))
+    })
+}
