@@ -104,6 +104,22 @@ fn solve(mesh: &Path, opts: &EigenOptions, cache: &DiskCache) -> anyhow::Result<
     eigenpairs_cached(&m, opts, cache).map_err(wrap)
 }
 
+/// Prints lines to stdout, stopping quietly when the reader goes away (`| head`).
+fn print_lines(lines: impl Iterator<Item = String>) -> anyhow::Result<()> {
+    use std::io::Write;
+    let mut out = std::io::BufWriter::new(std::io::stdout().lock());
+    for line in lines {
+        match writeln!(out, "{line}") {
+            Err(e) if e.kind() == std::io::ErrorKind::BrokenPipe => return Ok(()),
+            r => r?,
+        }
+    }
+    match out.flush() {
+        Err(e) if e.kind() == std::io::ErrorKind::BrokenPipe => Ok(()),
+        r => Ok(r?),
+    }
+}
+
 #[derive(Serialize)]
 struct SpectrumReport<'a> {
     mesh: String,
@@ -165,9 +181,12 @@ pub fn run_spectrum(args: SpectrumArgs) -> anyhow::Result<()> {
             seconds,
             p.max_residual
         );
-        for (i, l) in p.values.iter().enumerate() {
-            println!("{i:5} {l:.10e}");
-        }
+        print_lines(
+            p.values
+                .iter()
+                .enumerate()
+                .map(|(i, l)| format!("{i:5} {l:.10e}")),
+        )?;
     }
     Ok(())
 }
@@ -201,10 +220,11 @@ pub fn run_signature(args: SignatureArgs) -> anyhow::Result<()> {
             );
         }
         None => {
-            for row in sig.chunks(cols.max(1)) {
+            let lines = sig.chunks(cols.max(1)).map(|row| {
                 let line: Vec<String> = row.iter().map(|x| format!("{x:.6e}")).collect();
-                println!("{}", line.join(" "));
-            }
+                line.join(" ")
+            });
+            print_lines(lines)?;
         }
     }
     Ok(())

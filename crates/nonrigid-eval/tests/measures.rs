@@ -367,7 +367,14 @@ proptest! {
         let mut next = || { s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407); (s >> 33) as usize };
         let class_of: Vec<usize> = (0..n).map(|_| next() % classes).collect();
         let cn: Vec<String> = (0..classes).map(|c| format!("c{c}")).collect();
-        let data: Vec<f64> = (0..n * n).map(|_| (next() % 7) as f64).collect();
+        // Negative entries and -0 (which must tie with +0) exercise the key mapping.
+        let data: Vec<f64> = (0..n * n)
+            .map(|_| match next() % 9 {
+                7 => -0.0,
+                8 => 0.25e-300,
+                v => v as f64 - 3.0,
+            })
+            .collect();
         let m = DistMatrix::new(n, data).unwrap();
         let ev = evaluate(&m, &class_of, &cn);
         for (q, want) in reference(&m, &class_of).into_iter().enumerate() {

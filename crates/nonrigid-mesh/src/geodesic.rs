@@ -353,7 +353,7 @@ fn update(k: &Corner, da: f64, db: f64) -> f64 {
     // The source S is where the circles |SA| = da and |SB| = db meet, on the far side of AB.
     let sx = ((da - db) * (da + db) + k.c * k.c) * k.inv_2c;
     let h2 = (da - sx) * (da + sx);
-    if !(h2 >= 0.0) {
+    if h2.is_nan() || h2 < 0.0 {
         return edge; // the circles miss: the values are not those of one point source
     }
     let sy = -h2.sqrt();
@@ -361,7 +361,7 @@ fn update(k: &Corner, da: f64, db: f64) -> f64 {
     // must lie on the edge. Multiplied out by cy - sy > 0 to avoid the division.
     let den = k.cy - sy;
     let num = sx * den - (k.cx - sx) * sy;
-    if !(num >= 0.0 && num <= k.c * den) {
+    if num.is_nan() || num < 0.0 || num > k.c * den {
         return edge;
     }
     let t = ((k.cx - sx).powi(2) + (k.cy - sy).powi(2)).sqrt();

@@ -76,7 +76,9 @@ fn main() {
             reference: None,
         };
         let t = Instant::now();
-        let runs = fam.compute(&set, &[RUN_SV, RUN_KPCA], &ctx).expect("sv-lsf");
+        let runs = fam
+            .compute(&set, &[RUN_SV, RUN_KPCA], &ctx)
+            .expect("sv-lsf");
         let secs = t.elapsed().as_secs_f64();
         println!("\n{rule:?}: {}", fam.params());
         for (stage, s) in progress.stages.lock().unwrap().iter() {
@@ -121,7 +123,10 @@ impl nonrigid_methods::Progress for Timer {
     fn tick(&self) {}
     fn finish_stage(&self) {
         if let Some((n, t)) = self.current.lock().unwrap().take() {
-            self.stages.lock().unwrap().push((n, t.elapsed().as_secs_f64()));
+            self.stages
+                .lock()
+                .unwrap()
+                .push((n, t.elapsed().as_secs_f64()));
         }
     }
 }

@@ -225,7 +225,11 @@ impl Family for Fvf {
                     .flat_map(|&r| v[r * d..(r + 1) * d].iter().copied())
                     .collect::<Vec<f32>>()
             };
-            Ok(Some(sigs.iter().map(|&g| (take(g), g.values(&s).1)).collect::<Vec<_>>()))
+            Ok(Some(
+                sigs.iter()
+                    .map(|&g| (take(g), g.values(&s).1))
+                    .collect::<Vec<_>>(),
+            ))
         })?;
         let dict_hashes: Vec<&str> = dict.iter().map(|&i| shapes.hashes[i].as_str()).collect();
         let mut models = Vec::new();
@@ -247,7 +251,8 @@ impl Family for Fvf {
                 p.k,
                 ctx.seed
             );
-            ctx.progress.start_stage(&format!("FVF {} dictionary", sig.tag()), 1);
+            ctx.progress
+                .start_stage(&format!("FVF {} dictionary", sig.tag()), 1);
             let gmms: Vec<Gmm> =
                 ctx.cached("fvf-gmm", &key, || fit_layers(&samples, dim, p, ctx.seed))?;
             ctx.progress.tick();

@@ -1,9 +1,9 @@
 //! SV-LSF: surflet-pair features on hand-worked pairs, invariances and normalisation of the LSF,
 //! shape discrimination, super-vector size and norm, determinism of the whole run.
 
+use nonrigid_mesh::primitives::{cylinder, icosphere};
 use nonrigid_methods::sv_lsf::lsf::{pair_bin, pair_features, soi_radii};
 use nonrigid_methods::sv_lsf::{oriented_points, LsfExtractor, LsfParams, OrientedPoints, LSF_DIM};
-use nonrigid_mesh::primitives::{cylinder, icosphere};
 
 fn params() -> LsfParams {
     LsfParams {
@@ -37,7 +37,13 @@ fn coplanar_pair_has_zero_angles() {
     let f = pair_features([0.0; 3], [0.0, 0.0, 1.0], [0.5, 0.0, 0.0], [0.0, 0.0, 1.0]).unwrap();
     assert_eq!(f, [0.0, 0.0, 0.0, 0.5]);
     // alpha bin 2, beta bin 2, gamma bin 2, delta 0.5 / 1 -> bin 2.
-    let b = pair_bin([0.0; 3], [0.0, 0.0, 1.0], [0.5, 0.0, 0.0], [0.0, 0.0, 1.0], 1.0);
+    let b = pair_bin(
+        [0.0; 3],
+        [0.0, 0.0, 1.0],
+        [0.5, 0.0, 0.0],
+        [0.0, 0.0, 1.0],
+        1.0,
+    );
     assert_eq!(b, Some(((2 * 5 + 2) * 5 + 2) * 5 + 2));
 }
 
@@ -64,7 +70,10 @@ fn origin_is_the_point_whose_normal_is_more_perpendicular_to_the_line() {
     for k in 0..4 {
         assert!((f1[k] - f2[k]).abs() < 1e-12, "{f1:?} vs {f2:?}");
     }
-    assert!((f1[2] - 0.0).abs() < 1e-12, "gamma uses the origin's normal");
+    assert!(
+        (f1[2] - 0.0).abs() < 1e-12,
+        "gamma uses the origin's normal"
+    );
 }
 
 #[test]
@@ -158,7 +167,8 @@ fn rotate(pts: &OrientedPoints) -> OrientedPoints {
 
 #[test]
 fn lsf_is_invariant_to_rotation_and_translation() {
-    let pts = oriented_points(&nonrigid_mesh::primitives::torus(1.0, 0.4, 40, 20), 2000, 2).unwrap();
+    let pts =
+        oriented_points(&nonrigid_mesh::primitives::torus(1.0, 0.4, 40, 20), 2000, 2).unwrap();
     let moved = rotate(&pts);
     let p = params();
     let a = all_lsfs(&pts, &p, 11);
@@ -166,7 +176,11 @@ fn lsf_is_invariant_to_rotation_and_translation() {
     // Same points, same radii and same pair sampling: identical histograms, except where
     // rounding moves a feature across a bin edge or a point across the SOI boundary.
     let identical = a.iter().zip(&b).filter(|(x, y)| x == y).count();
-    assert!(identical * 100 >= 99 * a.len(), "{identical} of {} identical", a.len());
+    assert!(
+        identical * 100 >= 99 * a.len(),
+        "{identical} of {} identical",
+        a.len()
+    );
     let worst = a
         .iter()
         .zip(&b)
@@ -178,7 +192,13 @@ fn lsf_is_invariant_to_rotation_and_translation() {
 #[test]
 fn sphere_and_cylinder_differ_clearly() {
     let p = params();
-    let sphere = |seed| mean_hist(&all_lsfs(&oriented_points(&icosphere(4), 2000, seed).unwrap(), &p, seed));
+    let sphere = |seed| {
+        mean_hist(&all_lsfs(
+            &oriented_points(&icosphere(4), 2000, seed).unwrap(),
+            &p,
+            seed,
+        ))
+    };
     let cyl = mean_hist(&all_lsfs(
         &oriented_points(&cylinder(0.3, 1.0, 48, 16), 2000, 1).unwrap(),
         &p,
@@ -237,7 +257,12 @@ mod pipeline {
 
     #[test]
     fn super_vectors_have_65000_unit_norm_dimensions() {
-        let set = ShapeSet::new(vec![icosphere(3), cube(), torus(1.0, 0.4, 30, 12), cylinder(0.3, 1.0, 24, 8)]);
+        let set = ShapeSet::new(vec![
+            icosphere(3),
+            cube(),
+            torus(1.0, 0.4, 30, 12),
+            cylinder(0.3, 1.0, 24, 8),
+        ]);
         let params = SvLsfParams {
             lsf: LsfParams {
                 n_points: 1000,

@@ -261,10 +261,7 @@ impl<'a> LsfExtractor<'a> {
         if members.len() < want {
             if let Some(k) = NonZero::new(want) {
                 let nn = self.tree.nearest_n::<SquaredEuclidean>(&p, k);
-                r_used = nn
-                    .iter()
-                    .map(|x| x.distance.sqrt())
-                    .fold(r, f64::max);
+                r_used = nn.iter().map(|x| x.distance.sqrt()).fold(r, f64::max);
                 members = nn.into_iter().map(|x| x.item).collect();
             }
         }
@@ -328,8 +325,11 @@ impl<'a> LsfExtractor<'a> {
                 }
             }
             PairRule::CentreNeighbour => {
-                let mut others: Vec<u32> =
-                    members.iter().copied().filter(|&j| j as usize != c).collect();
+                let mut others: Vec<u32> = members
+                    .iter()
+                    .copied()
+                    .filter(|&j| j as usize != c)
+                    .collect();
                 if others.len() > cap {
                     // Partial Fisher-Yates: a seeded sample without replacement.
                     for k in 0..cap {

@@ -315,15 +315,22 @@ impl SvLsf {
         let p = &self.params;
         let n = shapes.len();
         if n == 0 {
-            return Ok((Vec::new(), FitSummary {
-                pca_rows: 0,
-                gmm_rows: 0,
-                gmm_k: 0,
-                log_likelihood: Vec::new(),
-            }));
+            return Ok((
+                Vec::new(),
+                FitSummary {
+                    pca_rows: 0,
+                    gmm_rows: 0,
+                    gmm_k: 0,
+                    log_likelihood: Vec::new(),
+                },
+            ));
         }
         let np = p.lsf.n_points;
-        let seeds: Vec<u64> = shapes.hashes.iter().map(|h| shape_seed(ctx.seed, h)).collect();
+        let seeds: Vec<u64> = shapes
+            .hashes
+            .iter()
+            .map(|h| shape_seed(ctx.seed, h))
+            .collect();
         let bad = |index: usize| move |reason: String| MethodError::BadMesh { index, reason };
 
         // 1. PCA on a sample of SOIs: an SOI's LSF depends only on the shape seed, so the
@@ -397,12 +404,15 @@ impl SvLsf {
             })
             .collect();
         ctx.progress.finish_stage();
-        Ok((svs?, FitSummary {
-            pca_rows,
-            gmm_rows,
-            gmm_k: k,
-            log_likelihood: gmm.log_likelihood.clone(),
-        }))
+        Ok((
+            svs?,
+            FitSummary {
+                pca_rows,
+                gmm_rows,
+                gmm_k: k,
+                log_likelihood: gmm.log_likelihood.clone(),
+            },
+        ))
     }
 }
 
@@ -452,7 +462,10 @@ impl Family for SvLsf {
             fit.pca_rows, fit.gmm_k, self.params.gmm_k, fit.gmm_rows
         )];
         if let Some(ll) = fit.log_likelihood.last() {
-            notes.push(format!("GMM mean log-likelihood {ll:.3} after {} steps", fit.log_likelihood.len()));
+            notes.push(format!(
+                "GMM mean log-likelihood {ll:.3} after {} steps",
+                fit.log_likelihood.len()
+            ));
         }
         let mut out = Vec::new();
         if wanted.contains(&RUN_KPCA) {
