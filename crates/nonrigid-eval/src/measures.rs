@@ -199,71 +199,85 @@ pub fn is_counted(name: &str, size: usize) -> bool {
     size > CUTOFF && name != MISC_CLASS
 }
 
-/// Sort key of entry (value, row): psbTable's order (ascending value, ties by lower row) as one
-/// unsigned integer. The value's bits are mapped so unsigned order is `f64::total_cmp` order,
-/// after folding -0 into +0 so the two tie as psbTable's `==` has it.
+/// Number of relevant entries ranked before entry (v, j): those of smaller value, then those
+/// of equal value and lower row (psbTable's tie rule). `vals` is sorted ascending, `idx` holds
+/// the rows in the same order (equal values by increasing row). A branch-free binary search on
+/// the values, then a walk over the (rare) equal values: this is the hot loop of the whole
+/// evaluation, run N times per query. Values must be NaN-free (the matrix readers ensure it);
+/// -0 and +0 compare equal, as psbTable's `==` has it.
 #[inline]
-fn order_key(v: f64, j: usize) -> u128 {
-    let b = (v + 0.0).to_bits();
-    let k = if b >> 63 == 1 { !b } else { b | (1 << 63) };
-    ((k as u128) << 64) | j as u128
-}
-
-/// Number of entries of the sorted slice `rel` below `key`: a branch-free binary search (the
-/// hot loop of the whole evaluation, run N times per query).
-#[inline]
-fn count_below(rel: &[u128], key: u128) -> usize {
-    if rel.is_empty() {
+fn count_before(vals: &[f64], idx: &[usize], v: f64, j: usize) -> usize {
+    let m = vals.len();
+    if m == 0 {
         return 0;
     }
     let mut base = 0usize;
-    let mut size = rel.len();
+    let mut size = m;
     while size > 1 {
         let half = size / 2;
         let mid = base + half;
-        base = if rel[mid] < key { mid } else { base };
+        base = if vals[mid] < v { mid } else { base };
         size -= half;
     }
-    base + (rel[base] < key) as usize
+    let mut pos = base + (vals[base] < v) as usize;
+    while pos < m && vals[pos] == v && idx[pos] < j {
+        pos += 1;
+    }
+    pos
 }
 
 /// The 1-based ranks, among the other N - 1 models, of the members of q's class (q excluded),
-/// in increasing order. `rel` and `counts` are scratch buffers.
-fn relevant_ranks(
-    row: &[f64],
-    q: usize,
-    members: &[usize],
-    rel: &mut Vec<u128>,
-    counts: &mut Vec<usize>,
-    ranks: &mut Vec<usize>,
-) {
-    rel.clear();
-    rel.extend(
+/// in increasing order. The other arguments are scratch buffers.
+fn relevant_ranks(row: &[f64], q: usize, members: &[usize], scratch: &mut Scratch) {
+    let Scratch {
+        pairs,
+        vals,
+        idx,
+        counts,
+        ranks,
+    } = scratch;
+    pairs.clear();
+    pairs.extend(
         members
             .iter()
             .filter(|&&j| j != q)
-            .map(|&j| order_key(row[j], j)),
+            .map(|&j| (row[j] + 0.0, j)),
     );
-    rel.sort_unstable();
-    let m = rel.len();
+    // Ties by row: psbTable's order among the relevant items themselves.
+    pairs.sort_unstable_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+    vals.clear();
+    vals.extend(pairs.iter().map(|p| p.0));
+    idx.clear();
+    idx.extend(pairs.iter().map(|p| p.1));
+    let m = vals.len();
     counts.clear();
     counts.resize(m + 1, 0);
-    // Every entry, relevant or not, is placed among the relevant keys; no class test in the
-    // loop. A relevant key k lands at its own position k and q somewhere: both are taken out
+    // Every entry, relevant or not, is placed among the relevant ones; no class test in the
+    // loop. Relevant item k lands at its own position k and q somewhere: both are taken out
     // below, leaving counts[p] = number of other-class models between relevant p-1 and p.
     for (j, &v) in row.iter().enumerate() {
-        counts[count_below(rel, order_key(v, j))] += 1;
+        counts[count_before(vals, idx, v + 0.0, j)] += 1;
     }
     for c in counts.iter_mut().take(m) {
         *c -= 1;
     }
-    counts[count_below(rel, order_key(row[q], q))] -= 1;
+    counts[count_before(vals, idx, row[q] + 0.0, q)] -= 1;
     ranks.clear();
     let mut before = 0;
     for (k, &cnt) in counts.iter().take(m).enumerate() {
         before += cnt;
         ranks.push(k + 1 + before);
     }
+}
+
+/// Per-thread buffers of [`relevant_ranks`].
+#[derive(Default)]
+struct Scratch {
+    pairs: Vec<(f64, usize)>,
+    vals: Vec<f64>,
+    idx: Vec<usize>,
+    counts: Vec<usize>,
+    ranks: Vec<usize>,
 }
 
 /// The measures and PR samples of one query from the ranks of its relevant models.
@@ -341,27 +355,25 @@ pub fn try_evaluate(
 
     let per_model: Vec<ModelResult> = (0..n)
         .into_par_iter()
-        .map_init(
-            || (Vec::new(), Vec::new(), Vec::new()),
-            |(rel, counts, ranks), q| {
-                let c = class_of[q];
-                relevant_ranks(matrix.row(q), q, &members[c], rel, counts, ranks);
-                let (measures, pr) = if ranks.is_empty() {
-                    (None, [None; SAMPLES])
-                } else {
-                    let (m, pr) = measures_from_ranks(ranks, n);
-                    (Some(m), pr)
-                };
-                ModelResult {
-                    name: None,
-                    class: c,
-                    counted: counted_class[c],
-                    measures,
-                    e_ceiling: e_ceiling(ranks.len(), n),
-                    pr,
-                }
-            },
-        )
+        .map_init(Scratch::default, |scratch, q| {
+            let c = class_of[q];
+            relevant_ranks(matrix.row(q), q, &members[c], scratch);
+            let ranks = &scratch.ranks;
+            let (measures, pr) = if ranks.is_empty() {
+                (None, [None; SAMPLES])
+            } else {
+                let (m, pr) = measures_from_ranks(ranks, n);
+                (Some(m), pr)
+            };
+            ModelResult {
+                name: None,
+                class: c,
+                counted: counted_class[c],
+                measures,
+                e_ceiling: e_ceiling(ranks.len(), n),
+                pr,
+            }
+        })
         .collect();
 
     let per_class: Vec<ClassResult> = class_names

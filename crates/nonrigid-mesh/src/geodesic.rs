@@ -411,8 +411,8 @@ mod tests {
         m.positions.push([9.0, 9.0, 9.0]); // unreferenced
         let d = geodesic_from(&m, &[0]);
         assert_eq!(d[0], 0.0);
-        for v in 1..4 {
-            assert!((d[v] - 1.0).abs() < 1e-12);
+        for dv in &d[1..4] {
+            assert!((dv - 1.0).abs() < 1e-12);
         }
         assert!(d[4].is_infinite());
         assert!(geodesic_from(&m, &[]).iter().all(|x| x.is_infinite()));
