@@ -17,7 +17,7 @@
 use crate::error::{EncodeError, Result};
 use crate::features::{check_fit_input, Features};
 use crate::kmeans::{nearest, KMeans, KMeansParams};
-use crate::linalg::{matmul_abt, BLOCK};
+use crate::linalg::{matmul_abt, weighted_sq_dist_f64, BLOCK, LANES};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
@@ -139,8 +139,8 @@ struct Prepared {
     c0: Vec<f64>,
     /// `1 / var` row-major `k x d`.
     inv_var: Vec<f64>,
-    /// Row-major `k x 2d`: `[1/(2 var), |mu - centre|/var]`, magnitudes for the rounding bound.
-    wabs: Vec<f32>,
+    /// `||w_k||_2` per component, for the Cauchy-Schwarz rounding bound.
+    wnorm: Vec<f32>,
     /// `|c32|` per component (0 for a dead one).
     cabs: Vec<f32>,
 }
@@ -269,13 +269,14 @@ impl Gmm {
         let mut c32 = vec![0.0f32; k];
         let mut c0 = vec![0.0f64; k];
         let mut inv_var = vec![0.0f64; k * d];
-        let mut wabs = vec![0.0f32; k * 2 * d];
+        let mut wnorm = vec![0.0f32; k];
         let mut cabs = vec![0.0f32; k];
         let ln2pi = (2.0 * std::f64::consts::PI).ln();
         for j in 0..k {
             let lw = self.weights[j].ln();
             let mut cst = lw;
             let mut quad = 0.0;
+            let mut wn2 = 0.0f64;
             for t in 0..d {
                 let var = self.variances[j * d + t];
                 let iv = 1.0 / var;
@@ -285,9 +286,10 @@ impl Gmm {
                 quad += mc * mc * iv;
                 w[j * 2 * d + t] = (-0.5 * iv) as f32;
                 w[j * 2 * d + d + t] = (mc * iv) as f32;
-                wabs[j * 2 * d + t] = (0.5 * iv) as f32;
-                wabs[j * 2 * d + d + t] = (mc * iv).abs() as f32;
+                wn2 += 0.25 * iv * iv + (mc * iv) * (mc * iv);
             }
+            // Rounded up by 1e-6 relative so the f32 norm never understates the true one.
+            wnorm[j] = (wn2.sqrt() * (1.0 + 1e-6)) as f32;
             c0[j] = cst;
             let c = cst - 0.5 * quad;
             c32[j] = c as f32;
@@ -302,7 +304,7 @@ impl Gmm {
             c32,
             c0,
             inv_var,
-            wabs,
+            wnorm,
             cabs,
         }
     }
@@ -316,80 +318,81 @@ impl Gmm {
         let unit = 4.0 * (2.0 * d as f32 + 3.0) * f32::EPSILON;
         let blocks: Vec<BlockPost> = (0..n.div_ceil(BLOCK))
             .into_par_iter()
-            .map(|b| {
-                let lo = b * BLOCK;
-                let m = (lo + BLOCK).min(n) - lo;
-                let mut z = vec![0.0f32; m * 2 * d];
-                let mut zabs = vec![0.0f32; m * 2 * d];
-                for r in 0..m {
-                    let xr = x.row(lo + r);
-                    let zr = &mut z[r * 2 * d..(r + 1) * 2 * d];
-                    let za = &mut zabs[r * 2 * d..(r + 1) * 2 * d];
-                    for t in 0..d {
-                        let xc = xr[t] - centre32[t];
-                        zr[t] = xc * xc;
-                        zr[d + t] = xc;
-                        za[t] = xc * xc;
-                        za[d + t] = xc.abs();
-                    }
-                }
-                let mut s = vec![0.0f32; m * k];
-                matmul_abt(&z, m, 2 * d, &pr.w, k, &mut s);
-                // Per-entry rounding bound: unit * (|z| . |w| + |c|), one more product.
-                let mut e = vec![0.0f32; m * k];
-                matmul_abt(&zabs, m, 2 * d, &pr.wabs, k, &mut e);
-                let mut counts = Vec::with_capacity(m);
-                let mut comps = Vec::new();
-                let mut ws = Vec::new();
-                let mut ld = Vec::with_capacity(m);
-                let mut cand: Vec<(u32, f64)> = Vec::new();
-                for r in 0..m {
-                    let sr = &mut s[r * k..(r + 1) * k];
-                    let er = &mut e[r * k..(r + 1) * k];
-                    // Lower bound of the true best log-density.
-                    let mut lower = f32::NEG_INFINITY;
-                    for ((v, eb), (&c, &ca)) in sr
-                        .iter_mut()
-                        .zip(er.iter_mut())
-                        .zip(pr.c32.iter().zip(&pr.cabs))
-                    {
-                        *v += c;
-                        *eb = unit * (*eb + ca) + f32::MIN_POSITIVE;
-                        if *v - *eb > lower {
-                            lower = *v - *eb;
+            .map_init(
+                // Scratch reused across blocks (a fresh 4 MB score block per call page-faults).
+                || (Vec::new(), Vec::new(), Vec::new()),
+                |(z, s, cand): &mut (Vec<f32>, Vec<f32>, Vec<(u32, f64)>), b| {
+                    let lo = b * BLOCK;
+                    let m = (lo + BLOCK).min(n) - lo;
+                    z.clear();
+                    z.resize(m * 2 * d, 0.0);
+                    let mut znorm = Vec::with_capacity(m);
+                    for r in 0..m {
+                        let xr = x.row(lo + r);
+                        let zr = &mut z[r * 2 * d..(r + 1) * 2 * d];
+                        let mut n2 = 0.0f64;
+                        for t in 0..d {
+                            let xc = xr[t] - centre32[t];
+                            zr[t] = xc * xc;
+                            zr[d + t] = xc;
+                            n2 += (zr[t] as f64).powi(2) + (xc as f64).powi(2);
                         }
+                        znorm.push((n2.sqrt() * (1.0 + 1e-6)) as f32);
                     }
-                    let thr = lower as f64 - LOG_MARGIN;
-                    let xr = x.row(lo + r);
-                    cand.clear();
-                    for (j, (&v, &eb)) in sr.iter().zip(er.iter()).enumerate() {
-                        if (v + eb) as f64 >= thr && pr.c32[j] > f32::NEG_INFINITY {
-                            let iv = &pr.inv_var[j * d..(j + 1) * d];
-                            let mu = &self.means[j * d..(j + 1) * d];
-                            let mut q = 0.0f64;
-                            for t in 0..d {
-                                let dx = xr[t] as f64 - mu[t];
-                                q += dx * dx * iv[t];
+                    s.resize(m * k, 0.0);
+                    matmul_abt(z, m, 2 * d, &pr.w, k, &mut s[..m * k]);
+                    let mut counts = Vec::with_capacity(m);
+                    let mut comps = Vec::new();
+                    let mut ws = Vec::new();
+                    let mut ld = Vec::with_capacity(m);
+                    for r in 0..m {
+                        let sr = &mut s[r * k..(r + 1) * k];
+                        // Per-entry rounding bound eb = unit * (|z|.|w| + |c|), with |z|.|w|
+                        // bounded by ||z|| ||w|| (Cauchy-Schwarz) so no second product is needed.
+                        // sr becomes the upper bound v + eb; `lower` bounds the best from below.
+                        let lower = upper_and_lower_max(sr, &pr, znorm[r], unit);
+                        let thr = lower as f64 - LOG_MARGIN;
+                        // A looser f32 threshold for the vectorised pre-filter; the exact test
+                        // follows per hit.
+                        let thr32 = (thr as f32) - (thr.abs() as f32) * 1e-6 - 1e-30;
+                        let xr = x.row(lo + r);
+                        cand.clear();
+                        for (bi, ch) in sr.chunks(LANES).enumerate() {
+                            if !ch.iter().fold(false, |h, &u| h | (u >= thr32)) {
+                                continue;
                             }
-                            cand.push((j as u32, pr.c0[j] - 0.5 * q));
+                            for (l, &u) in ch.iter().enumerate() {
+                                let j = bi * LANES + l;
+                                if u as f64 >= thr && pr.c32[j] > f32::NEG_INFINITY {
+                                    let iv = &pr.inv_var[j * d..(j + 1) * d];
+                                    let mu = &self.means[j * d..(j + 1) * d];
+                                    let q = weighted_sq_dist_f64(xr, mu, iv);
+                                    cand.push((j as u32, pr.c0[j] - 0.5 * q));
+                                }
+                            }
                         }
-                    }
-                    let mx = cand.iter().map(|c| c.1).fold(f64::NEG_INFINITY, f64::max);
-                    let sum: f64 = cand.iter().map(|c| (c.1 - mx).exp()).sum();
-                    let lse = mx + sum.ln();
-                    let mut cnt = 0;
-                    for &(j, lp) in &cand {
-                        if lp >= mx - LOG_MARGIN {
-                            comps.push(j);
-                            ws.push((lp - lse).exp());
-                            cnt += 1;
+                        let mx = cand.iter().map(|c| c.1).fold(f64::NEG_INFINITY, f64::max);
+                        let mut sum = 0.0;
+                        let mut cnt = 0;
+                        // One exp per candidate: the kept posteriors reuse exp(lp - mx).
+                        let first = ws.len();
+                        for &(j, lp) in cand.iter() {
+                            let e = (lp - mx).exp();
+                            sum += e;
+                            if lp >= mx - LOG_MARGIN {
+                                comps.push(j);
+                                ws.push(e);
+                                cnt += 1;
+                            }
                         }
+                        let inv = 1.0 / sum;
+                        ws[first..].iter_mut().for_each(|w| *w *= inv);
+                        counts.push(cnt);
+                        ld.push(mx + sum.ln());
                     }
-                    counts.push(cnt);
-                    ld.push(lse);
-                }
-                (counts, comps, ws, ld)
-            })
+                    (counts, comps, ws, ld)
+                },
+            )
             .collect();
         let mut offsets = Vec::with_capacity(n + 1);
         offsets.push(0);
@@ -462,6 +465,43 @@ impl Gmm {
             }
         }
     }
+}
+
+/// Turn the scores `s` into upper bounds `s_j + c_j + eb_j` of the log-densities and return
+/// `max_j (s_j + c_j - eb_j)`, a lower bound of the best, where the rounding bound is
+/// `eb_j = unit * (zn * wnorm_j + cabs_j) + MIN_POSITIVE`; lane-wise so that LLVM vectorises it.
+fn upper_and_lower_max(s: &mut [f32], pr: &Prepared, zn: f32, unit: f32) -> f32 {
+    let mut lanes = [f32::NEG_INFINITY; LANES];
+    let (c, wn, ca) = (
+        &pr.c32[..s.len()],
+        &pr.wnorm[..s.len()],
+        &pr.cabs[..s.len()],
+    );
+    let mut sc = s.chunks_exact_mut(LANES);
+    let mut it = c
+        .chunks_exact(LANES)
+        .zip(wn.chunks_exact(LANES))
+        .zip(ca.chunks_exact(LANES));
+    for (sv, ((cv, wv), av)) in sc.by_ref().zip(it.by_ref()) {
+        for l in 0..LANES {
+            let v = sv[l] + cv[l];
+            let eb = unit * (zn * wv[l] + av[l]) + f32::MIN_POSITIVE;
+            sv[l] = v + eb;
+            let lo = v - eb;
+            lanes[l] = if lo > lanes[l] { lo } else { lanes[l] };
+        }
+    }
+    let mut m = lanes.iter().cloned().fold(f32::NEG_INFINITY, f32::max);
+    let full = s.len() - s.len() % LANES;
+    for j in full..s.len() {
+        let v = s[j] + c[j];
+        let eb = unit * (zn * wn[j] + ca[j]) + f32::MIN_POSITIVE;
+        s[j] = v + eb;
+        if v - eb > m {
+            m = v - eb;
+        }
+    }
+    m
 }
 
 /// Validate an encoder input against a fitted mixture.

@@ -18,7 +18,9 @@
 
 use crate::error::{EncodeError, Result};
 use crate::features::{check_fit_input, Features};
-use crate::linalg::{matmul_abt, sq_dist_f64, sq_norm_f32, BLOCK};
+use crate::linalg::{
+    approx_dist_min, indices_at_most, matmul_abt, sq_dist_f64, sq_norm_f32, BLOCK, LANES,
+};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
@@ -162,7 +164,20 @@ fn mean_column_variance(x: &Features) -> f64 {
 /// Blocked f32 product for the cross term, on coordinates shifted by the centres' mean to keep the
 /// norms (and so the rounding bound) small, then exact f64 re-scoring of the candidates.
 pub fn nearest(x: &Features, c: &Features) -> (Vec<u32>, Vec<f64>) {
-    let n = x.rows();
+    let (labels, dists, _) = assign_rows(x, None, c, false);
+    (labels, dists)
+}
+
+/// [`nearest`] for the rows `rows` of `x` (all rows when `None`); with `second`, also a rigorous
+/// lower bound of the distance (not squared) from each row to its second-nearest centre, for the
+/// Hamerly bounds of [`lloyd`] (0 when `second` is false).
+fn assign_rows(
+    x: &Features,
+    rows: Option<&[u32]>,
+    c: &Features,
+    second: bool,
+) -> (Vec<u32>, Vec<f64>, Vec<f64>) {
+    let n = rows.map_or(x.rows(), |r| r.len());
     let d = x.dim;
     let k = c.rows();
     let shift: Vec<f32> = c.mean().iter().map(|&v| v as f32).collect();
@@ -172,58 +187,98 @@ pub fn nearest(x: &Features, c: &Features) -> (Vec<u32>, Vec<f64>) {
     }
     let cn: Vec<f32> = cs.chunks_exact(d).map(sq_norm_f32).collect();
     let cmax = cn.iter().cloned().fold(0.0f32, f32::max);
+    // Largest unshifted centre norm: bounds the rounding of the shift itself (second bound only).
+    let craw = c
+        .iter_rows()
+        .map(|r| sq_norm_f32(r).sqrt())
+        .fold(0.0f32, f32::max) as f64;
     // Rounding bound of a length-d f32 dot product plus the two norms, doubled for safety.
     let unit = 4.0 * (d as f32 + 2.0) * f32::EPSILON;
     let mut labels = vec![0u32; n];
     let mut dists = vec![0.0f64; n];
+    let mut seconds = vec![0.0f64; if second { n } else { 0 }];
+    let mut sec_chunks: Vec<&mut [f64]> = if second {
+        seconds.chunks_mut(BLOCK).collect()
+    } else {
+        (0..n.div_ceil(BLOCK)).map(|_| &mut [][..]).collect()
+    };
+    let row_of = |i: usize| rows.map_or(i, |r| r[i] as usize);
     labels
         .par_chunks_mut(BLOCK)
         .zip(dists.par_chunks_mut(BLOCK))
+        .zip(sec_chunks.par_iter_mut())
         .enumerate()
-        .for_each(|(b, (lab, dis))| {
-            let start = b * BLOCK;
-            let m = lab.len();
-            let mut xs = x.data[start * d..(start + m) * d].to_vec();
-            for row in xs.chunks_exact_mut(d) {
-                row.iter_mut().zip(&shift).for_each(|(v, s)| *v -= s);
-            }
-            let mut scores = vec![0.0f32; m * k];
-            matmul_abt(&xs, m, d, &cs, k, &mut scores);
-            for r in 0..m {
-                let s = &scores[r * k..(r + 1) * k];
-                let xn = sq_norm_f32(&xs[r * d..(r + 1) * d]);
-                let mut amin = f32::INFINITY;
-                for (j, &sj) in s.iter().enumerate() {
-                    let a = cn[j] - 2.0 * sj;
-                    if a < amin {
-                        amin = a;
-                    }
+        .for_each_init(
+            // Scratch reused across blocks: a fresh 4 MB score block per call costs page faults.
+            || (Vec::new(), Vec::new(), Vec::new()),
+            |(xs, scores, cand): &mut (Vec<f32>, Vec<f32>, Vec<u32>), (b, ((lab, dis), sec))| {
+                let start = b * BLOCK;
+                let m = lab.len();
+                xs.clear();
+                for i in start..start + m {
+                    xs.extend_from_slice(x.row(row_of(i)));
                 }
-                let thr = amin + 2.0 * unit * (xn + cmax) + f32::MIN_POSITIVE;
-                let xr = x.row(start + r);
-                let mut best = (u32::MAX, f64::INFINITY);
-                for (j, &sj) in s.iter().enumerate() {
-                    if cn[j] - 2.0 * sj <= thr {
-                        let e = sq_dist_f64(xr, c.row(j));
+                for row in xs.chunks_exact_mut(d) {
+                    row.iter_mut().zip(&shift).for_each(|(v, s)| *v -= s);
+                }
+                scores.resize(m * k, 0.0);
+                matmul_abt(xs, m, d, &cs, k, &mut scores[..m * k]);
+                for r in 0..m {
+                    let s = &mut scores[r * k..(r + 1) * k];
+                    let xn = sq_norm_f32(&xs[r * d..(r + 1) * d]);
+                    let amin = approx_dist_min(&cn, s);
+                    let err = 2.0 * unit * (xn + cmax) + f32::MIN_POSITIVE;
+                    let thr = amin + err;
+                    let xr = x.row(row_of(start + r));
+                    cand.clear();
+                    indices_at_most(s, thr, cand);
+                    let mut best = (u32::MAX, f64::INFINITY);
+                    for &j in cand.iter() {
+                        let e = sq_dist_f64(xr, c.row(j as usize));
                         if e < best.1 {
-                            best = (j as u32, e);
+                            best = (j, e);
                         }
                     }
-                }
-                if best.0 == u32::MAX {
-                    // Only reachable with overflowing f32 scores: fall back to a full exact scan.
-                    for j in 0..k {
-                        let e = sq_dist_f64(xr, c.row(j));
-                        if e < best.1 || best.0 == u32::MAX {
-                            best = (j as u32, e);
+                    if best.0 == u32::MAX {
+                        // Only reachable with overflowing f32 scores: fall back to a full scan.
+                        for j in 0..k {
+                            let e = sq_dist_f64(xr, c.row(j));
+                            if e < best.1 || best.0 == u32::MAX {
+                                best = (j as u32, e);
+                            }
                         }
                     }
+                    lab[r] = best.0;
+                    dis[r] = best.1;
+                    if second {
+                        // min over j != label of the approximate scores, less their error.
+                        s[best.0 as usize] = f32::INFINITY;
+                        let a2 = min_f32(s) as f64;
+                        let d2 = a2 + xn as f64 - err as f64;
+                        let xraw = sq_norm_f32(xr).sqrt() as f64;
+                        // The f32 shift rounds each coordinate by <= eps |v|: distance error
+                        // <= eps (||x|| + ||c||); four times that, plus a relative margin.
+                        let slack = 4.0 * f32::EPSILON as f64 * (xraw + craw);
+                        let l = d2.max(0.0).sqrt() * (1.0 - 1e-6) - slack;
+                        sec[r] = if l.is_finite() { l.max(0.0) } else { 0.0 };
+                    }
                 }
-                lab[r] = best.0;
-                dis[r] = best.1;
-            }
-        });
-    (labels, dists)
+            },
+        );
+    (labels, dists, seconds)
+}
+
+/// Minimum of a slice, lane-wise (see [`approx_dist_min`]).
+fn min_f32(s: &[f32]) -> f32 {
+    let mut lanes = [f32::INFINITY; LANES];
+    let mut ch = s.chunks_exact(LANES);
+    for v in ch.by_ref() {
+        for l in 0..LANES {
+            lanes[l] = if v[l] < lanes[l] { v[l] } else { lanes[l] };
+        }
+    }
+    let m = lanes.iter().cloned().fold(f32::INFINITY, f32::min);
+    ch.remainder().iter().cloned().fold(m, f32::min)
 }
 
 /// k-means++ seeding: `k` rows of `x` drawn with probability proportional to the squared distance
@@ -300,38 +355,161 @@ pub fn plus_plus(x: &Features, k: usize, rng: &mut ChaCha8Rng) -> Features {
 
 /// Lloyd iterations from `init`; a final assignment makes labels and inertia match the returned
 /// centres.
+///
+/// Assignments after the first use Hamerly's bounds (Hamerly 2010, "Making k-means even faster",
+/// Alg. 2): an upper bound `u_i` on the distance to the assigned centre and a lower bound `l_i` on
+/// the distance to every other centre, loosened by the centre movements; a point whose
+/// `u_i < max(l_i, s(a_i))` (`s` = half the distance to the nearest other centre) provably keeps
+/// its centre and is skipped. The tests carry a relative slack far above f64 rounding, so every
+/// label is the one [`nearest`] would return, and distances come from the same f64 function:
+/// results are bit-identical to plain Lloyd, only faster once few points move.
 fn lloyd(x: &Features, init: Features, iterations: usize, tol_abs: f64) -> KMeans {
-    let d = x.dim;
     let k = init.rows();
     let mut c = init;
+    let (mut labels, d2, mut lower) = assign_rows(x, None, &c, true);
+    let mut upper: Vec<f64> = d2.iter().map(|v| v.sqrt() * (1.0 + 1e-12)).collect();
+    // Whether `labels` belong to the current `c`; false after an update until reassigned.
+    let mut fresh = true;
+    let mut old: Option<Features> = None;
     let mut prev: Option<Vec<u32>> = None;
     let mut run = 0;
     for _ in 0..iterations {
-        let (labels, dists) = nearest(x, &c);
+        if !fresh {
+            hamerly_step(
+                x,
+                old.as_ref().expect("set on update"),
+                &c,
+                &mut labels,
+                &mut upper,
+                &mut lower,
+            );
+            fresh = true;
+        }
         if prev.as_ref() == Some(&labels) {
             break;
         }
         run += 1;
-        let newc = update_centroids(x, &labels, &dists, k);
+        let newc = update_centroids(x, &labels, &c, k);
         let shift: f64 = (0..k).map(|j| sq_dist_f64(newc.row(j), c.row(j))).sum();
-        c = newc;
-        prev = Some(labels);
+        old = Some(std::mem::replace(&mut c, newc));
+        fresh = false;
+        prev = Some(labels.clone());
         if shift <= tol_abs && tol_abs > 0.0 {
             break;
         }
     }
-    let (_, dists) = nearest(x, &c);
-    let _ = d;
+    if !fresh {
+        hamerly_step(
+            x,
+            old.as_ref().expect("set on update"),
+            &c,
+            &mut labels,
+            &mut upper,
+            &mut lower,
+        );
+    }
+    let inertia = exact_dists(x, &labels, &c).iter().sum();
     KMeans {
         centroids: c,
-        inertia: dists.iter().sum(),
+        inertia,
         iterations_run: run,
+    }
+}
+
+/// Exact f64 squared distance of every row to its labelled centre (as [`nearest`] computes it).
+fn exact_dists(x: &Features, labels: &[u32], c: &Features) -> Vec<f64> {
+    let mut out = vec![0.0f64; labels.len()];
+    out.par_chunks_mut(BLOCK)
+        .zip(labels.par_chunks(BLOCK))
+        .enumerate()
+        .for_each(|(b, (o, l))| {
+            for (t, (ov, &lv)) in o.iter_mut().zip(l).enumerate() {
+                *ov = sq_dist_f64(x.row(b * BLOCK + t), c.row(lv as usize));
+            }
+        });
+    out
+}
+
+/// Reassign after the centres moved from `old` to `c`, skipping points whose bounds prove their
+/// label unchanged (see [`lloyd`]); updates `labels` and both bounds in place.
+fn hamerly_step(
+    x: &Features,
+    old: &Features,
+    c: &Features,
+    labels: &mut [u32],
+    upper: &mut [f64],
+    lower: &mut [f64],
+) {
+    let k = c.rows();
+    // Centre movements, rounded up.
+    let mv: Vec<f64> = (0..k)
+        .map(|j| sq_dist_f64(c.row(j), old.row(j)).sqrt() * (1.0 + 1e-12))
+        .collect();
+    let (mut m1, mut m2, mut arg) = (0.0f64, 0.0f64, usize::MAX);
+    for (j, &v) in mv.iter().enumerate() {
+        if v > m1 {
+            m2 = m1;
+            m1 = v;
+            arg = j;
+        } else if v > m2 {
+            m2 = v;
+        }
+    }
+    // Half the distance to the nearest other centre, rounded down.
+    let half: Vec<f64> = (0..k)
+        .into_par_iter()
+        .map(|j| {
+            let cj = c.row(j);
+            let m = (0..k)
+                .filter(|&t| t != j)
+                .map(|t| sq_dist_f64(cj, c.row(t)))
+                .fold(f64::INFINITY, f64::min);
+            0.5 * m.sqrt() * (1.0 - 1e-12)
+        })
+        .collect();
+    // Skip test with a relative slack ~1e6 times f64 rounding (see `lloyd`).
+    let proven = |u: f64, z: f64| u + 1e-9 * (u + z.abs()) < z;
+    let flagged: Vec<Vec<u32>> = labels
+        .par_chunks(BLOCK)
+        .zip(upper.par_chunks_mut(BLOCK))
+        .zip(lower.par_chunks_mut(BLOCK))
+        .enumerate()
+        .map(|(b, ((lab, up), lo))| {
+            let mut f = Vec::new();
+            for (t, ((&a, u), l)) in lab.iter().zip(up.iter_mut()).zip(lo.iter_mut()).enumerate() {
+                let a = a as usize;
+                *u += mv[a];
+                *l -= if a == arg { m2 } else { m1 };
+                let z = half[a].max(*l);
+                if proven(*u, z) {
+                    continue;
+                }
+                let i = b * BLOCK + t;
+                *u = sq_dist_f64(x.row(i), c.row(a)).sqrt() * (1.0 + 1e-12);
+                if proven(*u, z) {
+                    continue;
+                }
+                f.push(i as u32);
+            }
+            f
+        })
+        .collect();
+    let rows: Vec<u32> = flagged.into_iter().flatten().collect();
+    if rows.is_empty() {
+        return;
+    }
+    let (lab, d2, sec) = assign_rows(x, Some(&rows), c, true);
+    for (t, &i) in rows.iter().enumerate() {
+        let i = i as usize;
+        labels[i] = lab[t];
+        upper[i] = d2[t].sqrt() * (1.0 + 1e-12);
+        lower[i] = sec[t];
     }
 }
 
 /// Means of the assigned points in f64; an empty cluster takes the point farthest from its centre
 /// (the point leaves its old cluster, as in scikit-learn's relocation).
-fn update_centroids(x: &Features, labels: &[u32], dists: &[f64], k: usize) -> Features {
+fn update_centroids(x: &Features, labels: &[u32], cur: &Features, k: usize) -> Features {
     let d = x.dim;
     let mut sums = vec![0.0f64; k * d];
     let mut counts = vec![0usize; k];
@@ -344,6 +522,8 @@ fn update_centroids(x: &Features, labels: &[u32], dists: &[f64], k: usize) -> Fe
     }
     let empty: Vec<usize> = (0..k).filter(|&j| counts[j] == 0).collect();
     if !empty.is_empty() {
+        // Distances to the current centres, computed only when a repair needs them.
+        let dists = exact_dists(x, labels, cur);
         let mut order: Vec<usize> = (0..x.rows()).collect();
         // Farthest first; index order breaks ties so the repair is deterministic.
         order.sort_by(|&a, &b| dists[b].total_cmp(&dists[a]).then(a.cmp(&b)));

@@ -17,9 +17,10 @@
 //! models still count as retrieved, non-relevant items for the others).
 //!
 //! Hand-written (no crate computes psbTable's measures). Rather than sorting each row, the
-//! m relevant items are sorted and every other item is placed among them by binary search; the
-//! ranks of the relevant items, which are all the measures need, come out identical to a full
-//! sort with the same tie rule, at O(N log m) instead of O(N log N) per query.
+//! m relevant items are sorted and every other item is placed among them (a vectorised count
+//! for m <= 64, a binary search above); the ranks of the relevant items, which are all the
+//! measures need, come out identical to a full sort with the same tie rule, without sorting
+//! the N - 1 others. Queries run in parallel (rayon).
 
 use crate::pr::{mean_curve, resample, SAMPLES};
 use crate::DistMatrix;
@@ -201,25 +202,21 @@ pub fn is_counted(name: &str, size: usize) -> bool {
 
 /// Number of relevant entries ranked before entry (v, j): those of smaller value, then those
 /// of equal value and lower row (psbTable's tie rule). `vals` is sorted ascending, `idx` holds
-/// the rows in the same order (equal values by increasing row). A branch-free binary search on
-/// the values, then a walk over the (rare) equal values: this is the hot loop of the whole
-/// evaluation, run N times per query. Values must be NaN-free (the matrix readers ensure it);
+/// the rows in the same order (equal values by increasing row). A count of the smaller values,
+/// then a walk over the (rare) equal values: this is the hot loop of the whole evaluation, run
+/// N times per query. Values must be NaN-free (the matrix readers ensure it);
 /// -0 and +0 compare equal, as psbTable's `==` has it.
 #[inline]
 fn count_before(vals: &[f64], idx: &[usize], v: f64, j: usize) -> usize {
     let m = vals.len();
-    if m == 0 {
-        return 0;
-    }
-    let mut base = 0usize;
-    let mut size = m;
-    while size > 1 {
-        let half = size / 2;
-        let mid = base + half;
-        base = if vals[mid] < v { mid } else { base };
-        size -= half;
-    }
-    let mut pos = base + (vals[base] < v) as usize;
+    // Small classes (SHREC's 24): count the smaller values in a straight, vectorisable loop.
+    // A binary search's compare outcome is random, and LLVM compiles it to a branch that
+    // mispredicts half the time (measured: three times slower at m = 23).
+    let mut pos = if m <= LINEAR_MAX {
+        vals.iter().map(|&x| (x < v) as usize).sum::<usize>()
+    } else {
+        vals.partition_point(|&x| x < v)
+    };
     while pos < m && vals[pos] == v && idx[pos] < j {
         pos += 1;
     }
@@ -269,6 +266,9 @@ fn relevant_ranks(row: &[f64], q: usize, members: &[usize], scratch: &mut Scratc
         ranks.push(k + 1 + before);
     }
 }
+
+/// Largest class (other members) for which [`count_before`] scans instead of searching.
+const LINEAR_MAX: usize = 64;
 
 /// Per-thread buffers of [`relevant_ranks`].
 #[derive(Default)]

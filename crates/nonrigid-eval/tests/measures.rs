@@ -349,6 +349,26 @@ fn reference(m: &DistMatrix, class_of: &[usize]) -> Vec<Option<Measures>> {
         .collect()
 }
 
+#[test]
+fn large_classes_match_the_reference_too() {
+    // Classes of 80 and 70 (m > 64 takes the binary-search path), entries with many ties.
+    let n = 150;
+    let class_of: Vec<usize> = (0..n).map(|i| (i % 15 < 8) as usize).collect();
+    let cn = names(&["a", "b"]);
+    let m = DistMatrix::from_fn(n, |i, j| ((i * 37 + j * 11) % 13) as f64 - 6.0);
+    let ev = evaluate(&m, &class_of, &cn);
+    for (q, want) in reference(&m, &class_of).into_iter().enumerate() {
+        let (g, w) = (ev.per_model[q].measures.unwrap(), want.unwrap());
+        for k in 0..5 {
+            assert!(
+                close(g.as_array()[k], w.as_array()[k]),
+                "q{q} {}",
+                Measures::NAMES[k]
+            );
+        }
+    }
+}
+
 fn same(a: &Evaluation, b: &Evaluation) -> bool {
     a == b
 }

@@ -11,6 +11,18 @@ use std::hint::black_box;
 fn bench(c: &mut Criterion) {
     let mesh = icosphere(5);
     let points = farthest_point_sampling(&mesh, 1600, 0);
+    if std::env::var_os("GEODESIC_ONESHOT").is_some() {
+        let solver = GeodesicSolver::new(&mesh);
+        let t = std::time::Instant::now();
+        let m = solver.matrix(&points);
+        eprintln!("oneshot matrix: {:?} (checksum {})", t.elapsed(), m.iter().sum::<f64>());
+        let t = std::time::Instant::now();
+        for s in 0..100 {
+            black_box(solver.distances_from(&[s]));
+        }
+        eprintln!("oneshot 100 single solves: {:?}", t.elapsed());
+        return;
+    }
     let mut g = c.benchmark_group("geodesic");
     g.sample_size(10);
     g.bench_function("solver_new_icosphere5", |b| {

@@ -30,33 +30,79 @@
 use crate::TriMesh;
 use rayon::prelude::*;
 
-/// Precomputed geometry of one corner `C` of a triangle, opposite vertices `A`, `B` (the next two
-/// corners in the face's order), in the triangle's own frame: `A` at the origin, `B` at `(c, 0)`,
-/// `C` at `(cx, cy)` with `cy > 0`.
+/// Precomputed geometry of a triangle `A, B, C` for updating `C` from `A`, `B`, in the
+/// triangle's own frame: `A` at the origin, `B` at `(c, 0)`, `C` at `(cx, cy)` with `cy > 0`.
 #[derive(Debug, Clone, Copy)]
 struct Corner {
     /// `|AB|`; NaN when the triangle is too thin for a 2-D update.
-    c: f64,
-    /// `1 / (2 |AB|)`.
-    inv_2c: f64,
-    cx: f64,
-    cy: f64,
+    c: f32,
+    cx: f32,
+    cy: f32,
     /// `|A - C|` and `|B - C|`.
-    la: f64,
-    lb: f64,
+    la: f32,
+    lb: f32,
+}
+
+impl Corner {
+    /// The frame of `C` over the edge `A B`.
+    fn new(pa: [f64; 3], pb: [f64; 3], pc: [f64; 3]) -> Self {
+        let len = |u: [f64; 3], v: [f64; 3]| {
+            ((u[0] - v[0]).powi(2) + (u[1] - v[1]).powi(2) + (u[2] - v[2]).powi(2)).sqrt()
+        };
+        let (la, lb, c) = (len(pa, pc), len(pb, pc), len(pa, pb));
+        let cx = (la * la - lb * lb + c * c) / (2.0 * c);
+        let cy2 = (la - cx) * (la + cx);
+        // Thin triangles give an ill-posed frame; they only get edge updates.
+        let ok = c > 0.0 && cy2 > 1e-12 * la.max(lb).max(c).powi(2) && cy2.is_finite();
+        // Single precision halves the memory each pop streams through (the solve is bound by
+        // it); distances are still accumulated in f64, so they are good to ~1e-7 relative.
+        Corner {
+            c: if ok { c as f32 } else { f32::NAN },
+            cx: cx as f32,
+            cy: cy2.max(0.0).sqrt() as f32,
+            la: la as f32,
+            lb: lb as f32,
+        }
+    }
+
     /// The angle at `C` is obtuse, so `C` can be final before `A` and `B` and improved later.
-    obtuse: bool,
+    #[inline]
+    fn obtuse(&self) -> bool {
+        self.la * self.la + self.lb * self.lb < self.c * self.c
+    }
+
+    /// The frame in double precision: `(c, cx, cy, la, lb)`.
+    #[inline]
+    fn f64s(&self) -> (f64, f64, f64, f64, f64) {
+        (
+            self.c as f64,
+            self.cx as f64,
+            self.cy as f64,
+            self.la as f64,
+            self.lb as f64,
+        )
+    }
+}
+
+/// What a vertex `A` that becomes final does to one neighbour `C` through one triangle
+/// `A, B, C`: stored per `A`, contiguously, so a pop reads one block of memory.
+#[derive(Debug, Clone, Copy)]
+struct Link {
+    /// `C`, the vertex to update.
+    target: u32,
+    /// `B`, the triangle's third vertex.
+    other: u32,
+    /// The frame with `A` the popped vertex and `B` the other.
+    k: Corner,
 }
 
 /// A fast-marching geodesic distance solver with the mesh's adjacency precomputed.
 #[derive(Debug, Clone)]
 pub struct GeodesicSolver {
     num_vertices: usize,
-    triangles: Vec<[u32; 3]>,
     longest_edge: f64,
-    corners: Vec<Corner>,
-    vertex_corner_offsets: Vec<u32>,
-    vertex_corner_list: Vec<u32>,
+    link_offsets: Vec<u32>,
+    links: Vec<Link>,
 }
 
 /// A binary min-heap of vertices keyed by tentative distance, with decrease-key: each vertex is
@@ -160,63 +206,52 @@ struct Workspace {
 }
 
 impl GeodesicSolver {
-    /// Precomputes the per-corner update matrices and the vertex -> corner incidence.
+    /// Precomputes, for every vertex, the triangle frames it updates its neighbours through.
     pub fn new(mesh: &TriMesh) -> Self {
         let nv = mesh.num_vertices();
-        let mut corners = Vec::with_capacity(3 * mesh.num_faces());
-        let len = |u: [f64; 3], v: [f64; 3]| {
-            ((u[0] - v[0]).powi(2) + (u[1] - v[1]).powi(2) + (u[2] - v[2]).powi(2)).sqrt()
-        };
-        for t in &mesh.triangles {
-            for k in 0..3 {
-                let pc = mesh.positions[t[k] as usize];
-                let pa = mesh.positions[t[(k + 1) % 3] as usize];
-                let pb = mesh.positions[t[(k + 2) % 3] as usize];
-                let (la, lb, c) = (len(pa, pc), len(pb, pc), len(pa, pb));
-                let cx = (la * la - lb * lb + c * c) / (2.0 * c);
-                let cy2 = (la - cx) * (la + cx);
-                // Thin triangles give an ill-posed frame; they only get edge updates.
-                let ok = c > 0.0 && cy2 > 1e-12 * la.max(lb).max(c).powi(2) && cy2.is_finite();
-                corners.push(Corner {
-                    c: if ok { c } else { f64::NAN },
-                    inv_2c: 0.5 / c,
-                    cx,
-                    cy: cy2.max(0.0).sqrt(),
-                    la,
-                    lb,
-                    obtuse: la * la + lb * lb < c * c,
-                });
-            }
-        }
-        let longest_edge = corners
-            .iter()
-            .map(|k| k.la)
-            .filter(|l| l.is_finite())
-            .fold(0.0, f64::max);
         let mut offsets = vec![0u32; nv + 1];
         for t in &mesh.triangles {
             for &v in t {
-                offsets[v as usize + 1] += 1;
+                offsets[v as usize + 1] += 2;
             }
         }
         for v in 0..nv {
             offsets[v + 1] += offsets[v];
         }
         let mut fill = offsets.clone();
-        let mut list = vec![0u32; 3 * mesh.num_faces()];
-        for (f, t) in mesh.triangles.iter().enumerate() {
-            for (k, &v) in t.iter().enumerate() {
-                list[fill[v as usize] as usize] = (3 * f + k) as u32;
-                fill[v as usize] += 1;
+        let placeholder = Link {
+            target: 0,
+            other: 0,
+            k: Corner::new([0.0; 3], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]),
+        };
+        let mut links = vec![placeholder; 6 * mesh.num_faces()];
+        let mut longest_edge: f64 = 0.0;
+        for t in &mesh.triangles {
+            for i in 0..3 {
+                let a = t[i];
+                for (c, b) in [
+                    (t[(i + 1) % 3], t[(i + 2) % 3]),
+                    (t[(i + 2) % 3], t[(i + 1) % 3]),
+                ] {
+                    let p = |v: u32| mesh.positions[v as usize];
+                    let k = Corner::new(p(a), p(b), p(c));
+                    if k.la.is_finite() {
+                        longest_edge = longest_edge.max(k.la as f64);
+                    }
+                    links[fill[a as usize] as usize] = Link {
+                        target: c,
+                        other: b,
+                        k,
+                    };
+                    fill[a as usize] += 1;
+                }
             }
         }
         GeodesicSolver {
             num_vertices: nv,
-            triangles: mesh.triangles.clone(),
             longest_edge,
-            corners,
-            vertex_corner_offsets: offsets,
-            vertex_corner_list: list,
+            link_offsets: offsets,
+            links,
         }
     }
 
@@ -299,25 +334,20 @@ impl GeodesicSolver {
                 }
             }
             let (s, e) = (
-                self.vertex_corner_offsets[vi] as usize,
-                self.vertex_corner_offsets[vi + 1] as usize,
+                self.link_offsets[vi] as usize,
+                self.link_offsets[vi + 1] as usize,
             );
-            for &h in &self.vertex_corner_list[s..e] {
-                let f = (h / 3) as usize;
-                let i = (h % 3) as usize;
-                let tri = self.triangles[f];
-                for c in [(i + 1) % 3, (i + 2) % 3] {
-                    let tc = tri[c] as usize;
-                    let corner = &self.corners[3 * f + c];
+            for link in &self.links[s..e] {
+                {
+                    let tc = link.target as usize;
                     // Only an obtuse corner can be improved after it is final: elsewhere the
                     // update from two later-final vertices is no shorter.
-                    if alive[tc] && !corner.obtuse {
+                    if alive[tc] && !link.k.obtuse() {
                         continue;
                     }
-                    let (a, b) = (tri[(c + 1) % 3] as usize, tri[(c + 2) % 3] as usize);
-                    let da = if alive[a] { dist[a] } else { f64::INFINITY };
+                    let b = link.other as usize;
                     let db = if alive[b] { dist[b] } else { f64::INFINITY };
-                    let cand = update(corner, da, db);
+                    let cand = update(&link.k, d, db);
                     // A final vertex is reopened when a triangle whose corners became final
                     // after it gives a clearly shorter path (obtuse triangles), so the result is
                     // the fixed point of the updates rather than an early edge path.
@@ -346,12 +376,13 @@ const REOPEN_TOLERANCE: f64 = 1e-9;
 /// when the straight path from it to `C` crosses the edge `AB`, else the better edge path.
 #[inline]
 fn update(k: &Corner, da: f64, db: f64) -> f64 {
-    let edge = (da + k.la).min(db + k.lb);
-    if !(da.is_finite() && db.is_finite()) || k.c.is_nan() {
+    let (c, cx, cy, la, lb) = k.f64s();
+    let edge = (da + la).min(db + lb);
+    if !(da.is_finite() && db.is_finite()) || c.is_nan() {
         return edge;
     }
     // The source S is where the circles |SA| = da and |SB| = db meet, on the far side of AB.
-    let sx = ((da - db) * (da + db) + k.c * k.c) * k.inv_2c;
+    let sx = ((da - db) * (da + db) + c * c) / (2.0 * c);
     let h2 = (da - sx) * (da + sx);
     if h2.is_nan() || h2 < 0.0 {
         return edge; // the circles miss: the values are not those of one point source
@@ -359,12 +390,12 @@ fn update(k: &Corner, da: f64, db: f64) -> f64 {
     let sy = -h2.sqrt();
     // The segment S -> C crosses the line of AB at x0 = sx + (cx - sx) (-sy) / (cy - sy); it
     // must lie on the edge. Multiplied out by cy - sy > 0 to avoid the division.
-    let den = k.cy - sy;
-    let num = sx * den - (k.cx - sx) * sy;
-    if num.is_nan() || num < 0.0 || num > k.c * den {
+    let den = cy - sy;
+    let num = sx * den - (cx - sx) * sy;
+    if num.is_nan() || num < 0.0 || num > c * den {
         return edge;
     }
-    let t = ((k.cx - sx).powi(2) + (k.cy - sy).powi(2)).sqrt();
+    let t = ((cx - sx).powi(2) + (cy - sy).powi(2)).sqrt();
     t.min(edge)
 }
 
@@ -402,7 +433,7 @@ mod tests {
         .unwrap();
         let d = geodesic_from(&m, &[0]);
         let exact = norm([2.0, 0.3, 0.0]);
-        assert!((d[3] - exact).abs() < 1e-12, "{d:?}");
+        assert!((d[3] - exact).abs() < 1e-6, "{d:?}");
     }
 
     #[test]
@@ -412,7 +443,7 @@ mod tests {
         let d = geodesic_from(&m, &[0]);
         assert_eq!(d[0], 0.0);
         for dv in &d[1..4] {
-            assert!((dv - 1.0).abs() < 1e-12);
+            assert!((dv - 1.0).abs() < 1e-6);
         }
         assert!(d[4].is_infinite());
         assert!(geodesic_from(&m, &[]).iter().all(|x| x.is_infinite()));
@@ -431,8 +462,8 @@ mod tests {
                 worst = worst.max((d[v] - e).abs() / e);
             }
         }
-        // The point-source update is exact on flat meshes.
-        assert!(worst < 1e-9, "worst relative error {worst}");
+        // The point-source update is exact on flat meshes (up to the f32 frames).
+        assert!(worst < 1e-6, "worst relative error {worst}");
     }
 
     #[test]

@@ -193,9 +193,10 @@ fn pool(jobs: Option<usize>) -> Result<rayon::ThreadPool> {
 }
 
 /// Generates the default small synthetic benchmark ([`nonrigid_synth::SynthParams::default`])
-/// in `dir` unless its `.cla` is there.
+/// in `dir` unless it is complete there (the generator writes `meta.json` last, so a generation
+/// that was killed is redone).
 pub fn ensure_default_db(dir: &Path, progress: &TrackProgress) -> Result<()> {
-    if dir.join("test.cla").is_file() {
+    if dir.join("meta.json").is_file() {
         return Ok(());
     }
     progress.println(&format!(
@@ -276,7 +277,7 @@ fn load_reference(
         Some(d) => d.clone(),
         None => {
             let d = PathBuf::from(crate::DEFAULT_REFERENCE);
-            if !d.join("test.cla").is_file() {
+            if !d.join("meta.json").is_file() {
                 progress.println(&format!(
                     "generating the reference benchmark in {}",
                     d.display()
