@@ -17,7 +17,7 @@
 use crate::error::{EncodeError, Result};
 use crate::features::{check_fit_input, Features};
 use crate::kmeans::{nearest, KMeans, KMeansParams};
-use crate::linalg::{matmul_abt, weighted_sq_dist_f64, BLOCK, LANES};
+use crate::linalg::{matmul_abt, weighted_sq_dist_f64, with_avx2, BLOCK, LANES};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
@@ -322,75 +322,80 @@ impl Gmm {
                 // Scratch reused across blocks (a fresh 4 MB score block per call page-faults).
                 || (Vec::new(), Vec::new(), Vec::new()),
                 |(z, s, cand): &mut (Vec<f32>, Vec<f32>, Vec<(u32, f64)>), b| {
-                    let lo = b * BLOCK;
-                    let m = (lo + BLOCK).min(n) - lo;
-                    z.clear();
-                    z.resize(m * 2 * d, 0.0);
-                    let mut znorm = Vec::with_capacity(m);
-                    for r in 0..m {
-                        let xr = x.row(lo + r);
-                        let zr = &mut z[r * 2 * d..(r + 1) * 2 * d];
-                        let mut n2 = 0.0f64;
-                        for t in 0..d {
-                            let xc = xr[t] - centre32[t];
-                            zr[t] = xc * xc;
-                            zr[d + t] = xc;
-                            n2 += (zr[t] as f64).powi(2) + (xc as f64).powi(2);
-                        }
-                        znorm.push((n2.sqrt() * (1.0 + 1e-6)) as f32);
-                    }
-                    s.resize(m * k, 0.0);
-                    matmul_abt(z, m, 2 * d, &pr.w, k, &mut s[..m * k]);
-                    let mut counts = Vec::with_capacity(m);
-                    let mut comps = Vec::new();
-                    let mut ws = Vec::new();
-                    let mut ld = Vec::with_capacity(m);
-                    for r in 0..m {
-                        let sr = &mut s[r * k..(r + 1) * k];
-                        // Per-entry rounding bound eb = unit * (|z|.|w| + |c|), with |z|.|w|
-                        // bounded by ||z|| ||w|| (Cauchy-Schwarz) so no second product is needed.
-                        // sr becomes the upper bound v + eb; `lower` bounds the best from below.
-                        let lower = upper_and_lower_max(sr, &pr, znorm[r], unit);
-                        let thr = lower as f64 - LOG_MARGIN;
-                        // A looser f32 threshold for the vectorised pre-filter; the exact test
-                        // follows per hit.
-                        let thr32 = (thr as f32) - (thr.abs() as f32) * 1e-6 - 1e-30;
-                        let xr = x.row(lo + r);
-                        cand.clear();
-                        for (bi, ch) in sr.chunks(LANES).enumerate() {
-                            if !ch.iter().fold(false, |h, &u| h | (u >= thr32)) {
-                                continue;
-                            }
-                            for (l, &u) in ch.iter().enumerate() {
-                                let j = bi * LANES + l;
-                                if u as f64 >= thr && pr.c32[j] > f32::NEG_INFINITY {
-                                    let iv = &pr.inv_var[j * d..(j + 1) * d];
-                                    let mu = &self.means[j * d..(j + 1) * d];
-                                    let q = weighted_sq_dist_f64(xr, mu, iv);
-                                    cand.push((j as u32, pr.c0[j] - 0.5 * q));
+                    with_avx2(
+                        #[inline(always)]
+                        || {
+                            let lo = b * BLOCK;
+                            let m = (lo + BLOCK).min(n) - lo;
+                            z.clear();
+                            z.resize(m * 2 * d, 0.0);
+                            let mut znorm = Vec::with_capacity(m);
+                            for r in 0..m {
+                                let xr = x.row(lo + r);
+                                let zr = &mut z[r * 2 * d..(r + 1) * 2 * d];
+                                let mut n2 = 0.0f64;
+                                for t in 0..d {
+                                    let xc = xr[t] - centre32[t];
+                                    zr[t] = xc * xc;
+                                    zr[d + t] = xc;
+                                    n2 += (zr[t] as f64).powi(2) + (xc as f64).powi(2);
                                 }
+                                znorm.push((n2.sqrt() * (1.0 + 1e-6)) as f32);
                             }
-                        }
-                        let mx = cand.iter().map(|c| c.1).fold(f64::NEG_INFINITY, f64::max);
-                        let mut sum = 0.0;
-                        let mut cnt = 0;
-                        // One exp per candidate: the kept posteriors reuse exp(lp - mx).
-                        let first = ws.len();
-                        for &(j, lp) in cand.iter() {
-                            let e = (lp - mx).exp();
-                            sum += e;
-                            if lp >= mx - LOG_MARGIN {
-                                comps.push(j);
-                                ws.push(e);
-                                cnt += 1;
+                            s.resize(m * k, 0.0);
+                            matmul_abt(z, m, 2 * d, &pr.w, k, &mut s[..m * k]);
+                            let mut counts = Vec::with_capacity(m);
+                            let mut comps = Vec::new();
+                            let mut ws = Vec::new();
+                            let mut ld = Vec::with_capacity(m);
+                            for r in 0..m {
+                                let sr = &mut s[r * k..(r + 1) * k];
+                                // Per-entry rounding bound eb = unit * (|z|.|w| + |c|), with |z|.|w|
+                                // bounded by ||z|| ||w|| (Cauchy-Schwarz) so no second product is needed.
+                                // sr becomes the upper bound v + eb; `lower` bounds the best from below.
+                                let lower = upper_and_lower_max(sr, &pr, znorm[r], unit);
+                                let thr = lower as f64 - LOG_MARGIN;
+                                // A looser f32 threshold for the vectorised pre-filter; the exact test
+                                // follows per hit.
+                                let thr32 = (thr as f32) - (thr.abs() as f32) * 1e-6 - 1e-30;
+                                let xr = x.row(lo + r);
+                                cand.clear();
+                                for (bi, ch) in sr.chunks(LANES).enumerate() {
+                                    if !ch.iter().fold(false, |h, &u| h | (u >= thr32)) {
+                                        continue;
+                                    }
+                                    for (l, &u) in ch.iter().enumerate() {
+                                        let j = bi * LANES + l;
+                                        if u as f64 >= thr && pr.c32[j] > f32::NEG_INFINITY {
+                                            let iv = &pr.inv_var[j * d..(j + 1) * d];
+                                            let mu = &self.means[j * d..(j + 1) * d];
+                                            let q = weighted_sq_dist_f64(xr, mu, iv);
+                                            cand.push((j as u32, pr.c0[j] - 0.5 * q));
+                                        }
+                                    }
+                                }
+                                let mx = cand.iter().map(|c| c.1).fold(f64::NEG_INFINITY, f64::max);
+                                let mut sum = 0.0;
+                                let mut cnt = 0;
+                                // One exp per candidate: the kept posteriors reuse exp(lp - mx).
+                                let first = ws.len();
+                                for &(j, lp) in cand.iter() {
+                                    let e = (lp - mx).exp();
+                                    sum += e;
+                                    if lp >= mx - LOG_MARGIN {
+                                        comps.push(j);
+                                        ws.push(e);
+                                        cnt += 1;
+                                    }
+                                }
+                                let inv = 1.0 / sum;
+                                ws[first..].iter_mut().for_each(|w| *w *= inv);
+                                counts.push(cnt);
+                                ld.push(mx + sum.ln());
                             }
-                        }
-                        let inv = 1.0 / sum;
-                        ws[first..].iter_mut().for_each(|w| *w *= inv);
-                        counts.push(cnt);
-                        ld.push(mx + sum.ln());
-                    }
-                    (counts, comps, ws, ld)
+                            (counts, comps, ws, ld)
+                        },
+                    )
                 },
             )
             .collect();

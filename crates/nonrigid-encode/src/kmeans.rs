@@ -19,7 +19,7 @@
 use crate::error::{EncodeError, Result};
 use crate::features::{check_fit_input, Features};
 use crate::linalg::{
-    approx_dist_min, indices_at_most, matmul_abt, sq_dist_f64, sq_norm_f32, BLOCK, LANES,
+    approx_dist_min, indices_at_most, matmul_abt, sq_dist_f64, sq_norm_f32, with_avx2, BLOCK, LANES,
 };
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -212,57 +212,62 @@ fn assign_rows(
             // Scratch reused across blocks: a fresh 4 MB score block per call costs page faults.
             || (Vec::new(), Vec::new(), Vec::new()),
             |(xs, scores, cand): &mut (Vec<f32>, Vec<f32>, Vec<u32>), (b, ((lab, dis), sec))| {
-                let start = b * BLOCK;
-                let m = lab.len();
-                xs.clear();
-                for i in start..start + m {
-                    xs.extend_from_slice(x.row(row_of(i)));
-                }
-                for row in xs.chunks_exact_mut(d) {
-                    row.iter_mut().zip(&shift).for_each(|(v, s)| *v -= s);
-                }
-                scores.resize(m * k, 0.0);
-                matmul_abt(xs, m, d, &cs, k, &mut scores[..m * k]);
-                for r in 0..m {
-                    let s = &mut scores[r * k..(r + 1) * k];
-                    let xn = sq_norm_f32(&xs[r * d..(r + 1) * d]);
-                    let amin = approx_dist_min(&cn, s);
-                    let err = 2.0 * unit * (xn + cmax) + f32::MIN_POSITIVE;
-                    let thr = amin + err;
-                    let xr = x.row(row_of(start + r));
-                    cand.clear();
-                    indices_at_most(s, thr, cand);
-                    let mut best = (u32::MAX, f64::INFINITY);
-                    for &j in cand.iter() {
-                        let e = sq_dist_f64(xr, c.row(j as usize));
-                        if e < best.1 {
-                            best = (j, e);
+                with_avx2(
+                    #[inline(always)]
+                    || {
+                        let start = b * BLOCK;
+                        let m = lab.len();
+                        xs.clear();
+                        for i in start..start + m {
+                            xs.extend_from_slice(x.row(row_of(i)));
                         }
-                    }
-                    if best.0 == u32::MAX {
-                        // Only reachable with overflowing f32 scores: fall back to a full scan.
-                        for j in 0..k {
-                            let e = sq_dist_f64(xr, c.row(j));
-                            if e < best.1 || best.0 == u32::MAX {
-                                best = (j as u32, e);
+                        for row in xs.chunks_exact_mut(d) {
+                            row.iter_mut().zip(&shift).for_each(|(v, s)| *v -= s);
+                        }
+                        scores.resize(m * k, 0.0);
+                        matmul_abt(xs, m, d, &cs, k, &mut scores[..m * k]);
+                        for r in 0..m {
+                            let s = &mut scores[r * k..(r + 1) * k];
+                            let xn = sq_norm_f32(&xs[r * d..(r + 1) * d]);
+                            let amin = approx_dist_min(&cn, s);
+                            let err = 2.0 * unit * (xn + cmax) + f32::MIN_POSITIVE;
+                            let thr = amin + err;
+                            let xr = x.row(row_of(start + r));
+                            cand.clear();
+                            indices_at_most(s, thr, cand);
+                            let mut best = (u32::MAX, f64::INFINITY);
+                            for &j in cand.iter() {
+                                let e = sq_dist_f64(xr, c.row(j as usize));
+                                if e < best.1 {
+                                    best = (j, e);
+                                }
+                            }
+                            if best.0 == u32::MAX {
+                                // Only reachable with overflowing f32 scores: fall back to a full scan.
+                                for j in 0..k {
+                                    let e = sq_dist_f64(xr, c.row(j));
+                                    if e < best.1 || best.0 == u32::MAX {
+                                        best = (j as u32, e);
+                                    }
+                                }
+                            }
+                            lab[r] = best.0;
+                            dis[r] = best.1;
+                            if second {
+                                // min over j != label of the approximate scores, less their error.
+                                s[best.0 as usize] = f32::INFINITY;
+                                let a2 = min_f32(s) as f64;
+                                let d2 = a2 + xn as f64 - err as f64;
+                                let xraw = sq_norm_f32(xr).sqrt() as f64;
+                                // The f32 shift rounds each coordinate by <= eps |v|: distance error
+                                // <= eps (||x|| + ||c||); four times that, plus a relative margin.
+                                let slack = 4.0 * f32::EPSILON as f64 * (xraw + craw);
+                                let l = d2.max(0.0).sqrt() * (1.0 - 1e-6) - slack;
+                                sec[r] = if l.is_finite() { l.max(0.0) } else { 0.0 };
                             }
                         }
-                    }
-                    lab[r] = best.0;
-                    dis[r] = best.1;
-                    if second {
-                        // min over j != label of the approximate scores, less their error.
-                        s[best.0 as usize] = f32::INFINITY;
-                        let a2 = min_f32(s) as f64;
-                        let d2 = a2 + xn as f64 - err as f64;
-                        let xraw = sq_norm_f32(xr).sqrt() as f64;
-                        // The f32 shift rounds each coordinate by <= eps |v|: distance error
-                        // <= eps (||x|| + ||c||); four times that, plus a relative margin.
-                        let slack = 4.0 * f32::EPSILON as f64 * (xraw + craw);
-                        let l = d2.max(0.0).sqrt() * (1.0 - 1e-6) - slack;
-                        sec[r] = if l.is_finite() { l.max(0.0) } else { 0.0 };
-                    }
-                }
+                    },
+                )
             },
         );
     (labels, dists, seconds)
@@ -332,22 +337,27 @@ pub fn plus_plus(x: &Features, k: usize, rng: &mut ChaCha8Rng) -> Features {
             .zip(bsum.par_iter_mut())
             .enumerate()
             .for_each(|(b, ((dc, oc), bs))| {
-                let lo = b * BLOCK;
-                let mut changed = false;
-                for (t, (di, oi)) in dc.iter_mut().zip(oc.iter_mut()).enumerate() {
-                    if cc[*oi as usize] >= 4.0 * *di {
-                        continue;
-                    }
-                    let nd = sq_dist_f64(&x.data[(lo + t) * d..(lo + t + 1) * d], cnew);
-                    if nd < *di {
-                        *di = nd;
-                        *oi = j as u32;
-                        changed = true;
-                    }
-                }
-                if changed {
-                    *bs = dc.iter().sum();
-                }
+                with_avx2(
+                    #[inline(always)]
+                    || {
+                        let lo = b * BLOCK;
+                        let mut changed = false;
+                        for (t, (di, oi)) in dc.iter_mut().zip(oc.iter_mut()).enumerate() {
+                            if cc[*oi as usize] >= 4.0 * *di {
+                                continue;
+                            }
+                            let nd = sq_dist_f64(&x.data[(lo + t) * d..(lo + t + 1) * d], cnew);
+                            if nd < *di {
+                                *di = nd;
+                                *oi = j as u32;
+                                changed = true;
+                            }
+                        }
+                        if changed {
+                            *bs = dc.iter().sum();
+                        }
+                    },
+                )
             });
     }
     x.select(&centres)
@@ -459,12 +469,17 @@ fn hamerly_step(
     let half: Vec<f64> = (0..k)
         .into_par_iter()
         .map(|j| {
-            let cj = c.row(j);
-            let m = (0..k)
-                .filter(|&t| t != j)
-                .map(|t| sq_dist_f64(cj, c.row(t)))
-                .fold(f64::INFINITY, f64::min);
-            0.5 * m.sqrt() * (1.0 - 1e-12)
+            with_avx2(
+                #[inline(always)]
+                || {
+                    let cj = c.row(j);
+                    let m = (0..k)
+                        .filter(|&t| t != j)
+                        .map(|t| sq_dist_f64(cj, c.row(t)))
+                        .fold(f64::INFINITY, f64::min);
+                    0.5 * m.sqrt() * (1.0 - 1e-12)
+                },
+            )
         })
         .collect();
     // Skip test with a relative slack ~1e6 times f64 rounding (see `lloyd`).

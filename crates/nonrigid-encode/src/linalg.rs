@@ -115,3 +115,22 @@ pub(crate) fn indices_at_most(s: &[f32], thr: f32, out: &mut Vec<u32>) {
         }
     }
 }
+
+/// Run `f` (an `#[inline(always)]` closure) inside a function compiled with AVX2 when the CPU has
+/// it. The workspace builds for baseline x86-64 (SSE2), which halves the width of the hand-written
+/// scans; Rust never contracts `a * b + c` into an FMA, so both paths give identical bits.
+#[inline(always)]
+pub(crate) fn with_avx2<R>(f: impl FnOnce() -> R) -> R {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::is_x86_feature_detected!("avx2") {
+            #[target_feature(enable = "avx2")]
+            unsafe fn run<R>(f: impl FnOnce() -> R) -> R {
+                f()
+            }
+            // SAFETY: the CPU supports AVX2 (checked just above).
+            return unsafe { run(f) };
+        }
+    }
+    f()
+}

@@ -15,8 +15,8 @@
 //!   feature i and each query q in T, the class distribution of its top-k neighbours in A gives an
 //!   entropy (eq. 11, log2); `E_i` is the mean over queries (the paper describes one query).
 //!   `W_i = (1 - E_i) / (3 - sum E)` (eq. 12). With more than two classes `E_i` can exceed 1 and
-//!   `W_i` turn negative: negative weights are clamped to 0 and the rest renormalised to sum to 1
-//!   (all equal when none is positive), reported in the run's notes. Each distance is divided by
+//!   `W_i` turn negative: the numerators `1 - E_i` are clamped at 0 and renormalised to sum to 1
+//!   (all equal when none is positive), reported in the run's notes ([`entropy_weights`]). Each distance is divided by
 //!   its maximum over the evaluated database and the fused distance is `sum W_i d_i / max d_i`
 //!   (eq. 13), a metric since each part is.
 //! * Default reference (no `--reference`): a small synthetic benchmark made in memory by
@@ -118,33 +118,37 @@ pub fn retrieval_entropy(
     total / t.len().max(1) as f64
 }
 
-/// Eq. 12 weights from the entropies, negative ones clamped to 0 and the rest renormalised to sum
-/// to 1; the second value says what was clamped, if anything.
+/// Eq. 12 weights from the entropies, summing to 1. Eq. 12 is `(1 - E_i) / sum_j (1 - E_j)`;
+/// where some `1 - E_i` is negative (possible with more than two classes) the numerators are
+/// clamped at 0 before normalising (equal weights when none is positive), and the second value
+/// says so. Clamping the numerator rather than the quotient keeps a feature with lower entropy
+/// weighted higher even when every `E_i > 1` (where eq. 12's quotient would invert the order).
 pub fn entropy_weights(e: &[f64]) -> (Vec<f64>, Option<String>) {
-    let denom = e.len() as f64 - e.iter().sum::<f64>();
-    let raw: Vec<f64> = e.iter().map(|&x| (1.0 - x) / denom).collect();
-    let clamped: Vec<f64> = raw
+    let num: Vec<f64> = e.iter().map(|&x| 1.0 - x).collect();
+    let raw_denom: f64 = num.iter().sum();
+    if num.iter().all(|&v| v.is_finite() && v >= 0.0) && raw_denom > 0.0 {
+        return (num.iter().map(|v| v / raw_denom).collect(), None);
+    }
+    let clamped: Vec<f64> = num
         .iter()
-        .map(|&w| if w.is_finite() && w > 0.0 { w } else { 0.0 })
+        .map(|&v| if v.is_finite() && v > 0.0 { v } else { 0.0 })
         .collect();
     let s: f64 = clamped.iter().sum();
-    let exact = raw.iter().all(|&w| w.is_finite() && w >= 0.0);
-    if exact {
-        return (raw, None);
-    }
-    let note =
-        format!("eq. 12 weights {raw:?} (entropies {e:?}) have negative or undefined entries");
+    let raw: Vec<f64> = num.iter().map(|v| v / raw_denom).collect();
+    let note = format!("entropies {e:?} exceed 1: eq. 12 gives weights {raw:?}");
     if s > 0.0 {
         let w = clamped.iter().map(|w| w / s).collect();
         (
             w,
-            Some(format!("{note}: clamped at 0 and renormalised to sum 1")),
+            Some(format!(
+                "{note}; numerators 1 - E clamped at 0 and renormalised to sum 1"
+            )),
         )
     } else {
         let w = vec![1.0 / e.len().max(1) as f64; e.len()];
         (
             w,
-            Some(format!("{note}: none positive, equal weights used")),
+            Some(format!("{note}; no 1 - E is positive: equal weights used")),
         )
     }
 }
@@ -205,7 +209,8 @@ pub struct Lai {
     pub k: usize,
     /// Top-k of the weight estimation.
     pub top: usize,
-    /// The default synthetic reference: classes, models per class, vertices.
+    /// The default synthetic reference: classes, models per class, vertices (the generator's
+    /// meshes cannot be much coarser than about 2500 vertices).
     pub reference_size: (usize, usize, usize),
 }
 
@@ -214,7 +219,7 @@ impl Default for Lai {
         Lai {
             k: SPECTRAL_K,
             top: 10,
-            reference_size: (8, 6, 1500),
+            reference_size: (8, 6, 3000),
         }
     }
 }

@@ -7,9 +7,10 @@
 //! 1. **SGWS** from the first 200 cotangent eigenpairs (the shared k = 300 cache entry of
 //!    [`crate::spectral_common`], truncated, so every mesh is solved once for all spectral
 //!    runs): [`nonrigid_spectral::signatures::sgws`] at resolution level 2 (abspline3 wavelet
-//!    `g`, low-pass `h`, `lambda_max` = the 200th eigenvalue, `lambda_min = lambda_max / 20`;
-//!    Hammond, Vandergheynst and Gribonval 2011, eqs. 65-66 of their SGWT toolbox), 5-D, then
-//!    L2-normalised per vertex (the author's `DESCRIPTOR_NORMALIZATION='L2'`).
+//!    `g`, low-pass `h`, `lambda_max` = the largest computed eigenvalue (the 200th),
+//!    `lambda_min = lambda_max / 20`; the kernels of the SGWT toolbox's `sgwt_filter_design.m`,
+//!    Hammond, Vandergheynst and Gribonval 2011, "Wavelets on graphs via spectral graph theory"),
+//!    5-D, then L2-normalised per vertex (the author's `DESCRIPTOR_NORMALIZATION='L2'`).
 //! 2. **Vocabulary**: k-means (K = 100, 250 iterations, 5 restarts) on 300,000 descriptors
 //!    sampled evenly over the database's shapes (seeded by the run seed and each mesh's content
 //!    hash); every vertex is hard-assigned to its nearest word.

@@ -68,13 +68,22 @@ fn feature_points_land_on_the_bumps() {
             .any(|f| angle(mesh.positions[f.vertex as usize], b) < 0.25);
         assert!(near, "no feature point near bump {b:?}: {fps:?}");
     }
-    for f in &fps {
-        let d = BUMPS
+    // The four most persistent points are the four bump tips, one per bump, each a maximum at
+    // more scales than any other point (the others are saddle-ring leftovers between bumps).
+    assert!(fps.len() >= 4);
+    let mut hit = [false; 4];
+    for f in &fps[..4] {
+        let (b, d) = BUMPS
             .iter()
             .map(|&b| angle(mesh.positions[f.vertex as usize], b))
-            .fold(f64::MAX, f64::min);
+            .enumerate()
+            .fold((0, f64::MAX), |a, (i, d)| if d < a.1 { (i, d) } else { a });
         assert!(d < 0.25, "feature point {f:?} is {d} rad from every bump");
+        hit[b] = true;
     }
+    assert_eq!(hit, [true; 4]);
+    let least_top = fps[..4].iter().map(|f| f.scales).min().unwrap();
+    assert!(fps[4..].iter().all(|f| f.scales < least_top), "{fps:?}");
 }
 
 fn rigid_and_renumbered(mesh: &TriMesh, seed: u64) -> (TriMesh, Vec<usize>) {
@@ -219,16 +228,33 @@ fn fvf_dictionary_uses_only_the_first_29_models() {
     assert_ne!(a[1], c[1]);
 }
 
-fn tiny_benchmark(classes: usize, per: usize, verts: usize, seed: u64) -> ShapeSet {
-    let meshes = (0..classes * per)
-        .map(|m| {
-            let mut rng = ChaCha8Rng::seed_from_u64(nonrigid_synth::model_seed(seed, m));
-            nonrigid_synth::generate_model(m / per, m % per, false, verts, &mut rng)
-                .unwrap()
-                .mesh
-        })
-        .collect();
-    ShapeSet::new(meshes)
+/// Three classes (bumpy sphere, torus, cylinder) of `per` randomly stretched and jittered
+/// members, a few hundred vertices each, and the class of each.
+fn tiny_benchmark(per: usize, seed: u64) -> (ShapeSet, Vec<usize>) {
+    let mut meshes = Vec::new();
+    let mut labels = Vec::new();
+    for c in 0..3 {
+        for i in 0..per {
+            let mut m = match c {
+                0 => bumpy(3, 0.0, 0),
+                1 => nonrigid_mesh::primitives::torus(1.0, 0.35, 32, 12),
+                _ => nonrigid_mesh::primitives::cylinder(0.5, 2.0, 24, 14),
+            };
+            let mut rng = ChaCha8Rng::seed_from_u64(seed * 100 + (c * per + i) as u64);
+            let s = [
+                1.0 + 0.3 * rng.random::<f64>(),
+                1.0,
+                1.0 + 0.3 * rng.random::<f64>(),
+            ];
+            for p in &mut m.positions {
+                let j = 1.0 + 0.02 * rng.random::<f64>();
+                *p = [p[0] * s[0] * j, p[1] * s[1] * j, p[2] * s[2] * j];
+            }
+            meshes.push(m);
+            labels.push(c);
+        }
+    }
+    (ShapeSet::new(meshes), labels)
 }
 
 fn check_metric_matrix(name: &str, m: &[f64], n: usize) {
@@ -245,11 +271,13 @@ fn check_metric_matrix(name: &str, m: &[f64], n: usize) {
 
 #[test]
 fn all_eleven_runs_give_metric_matrices_on_a_tiny_benchmark() {
-    let shapes = tiny_benchmark(3, 4, 400, 21);
+    let (shapes, _) = tiny_benchmark(4, 21);
+    let (reference, ref_labels) = tiny_benchmark(4, 22);
     let n = shapes.len();
     let dir = tempfile::tempdir().unwrap();
     let cache = DiskCache::new(dir.path());
-    let ctx = Context::plain(&cache, 1);
+    let mut ctx = Context::plain(&cache, 1);
+    ctx.reference = Some((&reference, &ref_labels));
     let k = 60;
     let fams: Vec<Box<dyn Family>> = vec![
         Box::new(CompactBofHks {
@@ -269,7 +297,7 @@ fn all_eleven_runs_give_metric_matrices_on_a_tiny_benchmark() {
         Box::new(Lai {
             k,
             top: 3,
-            reference_size: (3, 4, 400),
+            reference_size: (3, 4, 3000),
         }),
     ];
     let mut names = Vec::new();

@@ -2,14 +2,23 @@
 //! synthetic benchmark into `nonrigid-data/synth-default` (unless present) and run every
 //! implemented run on it into `nonrigid-out/`, relative to the current folder.
 //!
-//! `cargo run --release -p nonrigid-track --example default_track [-- --quiet]`
+//! `cargo run --release -p nonrigid-track --example default_track [-- --quiet] [--runs A,B]`
 
 use std::time::Instant;
 
 fn main() {
     let quiet = std::env::args().any(|a| a == "--quiet");
+    let args: Vec<String> = std::env::args().collect();
+    let runs = args
+        .iter()
+        .position(|a| a == "--runs")
+        .and_then(|i| args.get(i + 1))
+        .map_or(nonrigid_track::RunSelection::All, |s| {
+            nonrigid_track::RunSelection::parse(s)
+        });
     let opts = nonrigid_track::TrackOptions {
         quiet,
+        runs,
         ..Default::default()
     };
     let t = Instant::now();
