@@ -19,6 +19,8 @@ pub struct RunInfo {
     pub paper: Option<[f64; 5]>,
 }
 
+// Table 1 figures, verbatim; some happen to resemble constants such as pi/4.
+#[allow(clippy::approx_constant)]
 const PAPER_RUNS: [RunInfo; 37] = [
     RunInfo {
         name: "SNU_1",
