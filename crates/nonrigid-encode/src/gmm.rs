@@ -16,7 +16,7 @@
 
 use crate::error::{EncodeError, Result};
 use crate::features::{check_fit_input, Features};
-use crate::kmeans::{nearest, KMeans, KMeansParams};
+use crate::kmeans::{KMeans, KMeansParams};
 use crate::linalg::{matmul_abt, weighted_sq_dist_f64, with_avx2, BLOCK, LANES};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -184,7 +184,7 @@ impl Gmm {
             .iter()
             .map(|v| (p.variance_floor * v / n as f64).max(1e-12))
             .collect();
-        let km = KMeans::fit(
+        let (km, labels) = KMeans::fit_with_labels(
             x,
             &KMeansParams {
                 k: p.k,
@@ -194,7 +194,6 @@ impl Gmm {
                 tolerance: 0.0,
             },
         )?;
-        let (labels, _) = nearest(x, &km.centroids);
         // Hard posteriors of the k-means partition give the initial M-step.
         let post = Posteriors {
             offsets: (0..=n).collect(),
@@ -475,6 +474,7 @@ impl Gmm {
 /// Turn the scores `s` into upper bounds `s_j + c_j + eb_j` of the log-densities and return
 /// `max_j (s_j + c_j - eb_j)`, a lower bound of the best, where the rounding bound is
 /// `eb_j = unit * (zn * wnorm_j + cabs_j) + MIN_POSITIVE`; lane-wise so that LLVM vectorises it.
+#[inline(always)]
 fn upper_and_lower_max(s: &mut [f32], pr: &Prepared, zn: f32, unit: f32) -> f32 {
     let mut lanes = [f32::NEG_INFINITY; LANES];
     let (c, wn, ca) = (

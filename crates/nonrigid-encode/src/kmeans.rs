@@ -68,6 +68,11 @@ pub struct KMeans {
 impl KMeans {
     /// Fit by k-means++ seeding and Lloyd iterations, keeping the best of `restarts` runs.
     pub fn fit(x: &Features, p: &KMeansParams) -> Result<KMeans> {
+        Ok(Self::fit_with_labels(x, p)?.0)
+    }
+
+    /// [`KMeans::fit`] plus the final labels of the training rows (saves a full assignment pass).
+    pub(crate) fn fit_with_labels(x: &Features, p: &KMeansParams) -> Result<(KMeans, Vec<u32>)> {
         if p.k == 0 {
             return Err(crate::error::invalid("k", "must be positive"));
         }
@@ -79,12 +84,12 @@ impl KMeans {
         }
         check_fit_input(x, "k-means training data", p.k)?;
         let tol_abs = p.tolerance * mean_column_variance(x);
-        let mut best: Option<KMeans> = None;
+        let mut best: Option<(KMeans, Vec<u32>)> = None;
         for r in 0..p.restarts {
             let mut rng = restart_rng(p.seed, r as u64);
             let init = plus_plus(x, p.k, &mut rng);
-            let run = lloyd(x, init, p.iterations, tol_abs);
-            if best.as_ref().is_none_or(|b| run.inertia < b.inertia) {
+            let run = lloyd_with_labels(x, init, p.iterations, tol_abs);
+            if best.as_ref().is_none_or(|b| run.0.inertia < b.0.inertia) {
                 best = Some(run);
             }
         }
@@ -170,7 +175,7 @@ pub fn nearest(x: &Features, c: &Features) -> (Vec<u32>, Vec<f64>) {
 
 /// [`nearest`] for the rows `rows` of `x` (all rows when `None`); with `second`, also a rigorous
 /// lower bound of the distance (not squared) from each row to its second-nearest centre, for the
-/// Hamerly bounds of [`lloyd`] (0 when `second` is false).
+/// Hamerly bounds of [`lloyd_with_labels`] (0 when `second` is false).
 fn assign_rows(
     x: &Features,
     rows: Option<&[u32]>,
@@ -274,6 +279,7 @@ fn assign_rows(
 }
 
 /// Minimum of a slice, lane-wise (see [`approx_dist_min`]).
+#[inline(always)]
 fn min_f32(s: &[f32]) -> f32 {
     let mut lanes = [f32::INFINITY; LANES];
     let mut ch = s.chunks_exact(LANES);
@@ -373,7 +379,12 @@ pub fn plus_plus(x: &Features, k: usize, rng: &mut ChaCha8Rng) -> Features {
 /// its centre and is skipped. The tests carry a relative slack far above f64 rounding, so every
 /// label is the one [`nearest`] would return, and distances come from the same f64 function:
 /// results are bit-identical to plain Lloyd, only faster once few points move.
-fn lloyd(x: &Features, init: Features, iterations: usize, tol_abs: f64) -> KMeans {
+fn lloyd_with_labels(
+    x: &Features,
+    init: Features,
+    iterations: usize,
+    tol_abs: f64,
+) -> (KMeans, Vec<u32>) {
     let k = init.rows();
     let mut c = init;
     let (mut labels, d2, mut lower) = assign_rows(x, None, &c, true);
@@ -419,11 +430,12 @@ fn lloyd(x: &Features, init: Features, iterations: usize, tol_abs: f64) -> KMean
         );
     }
     let inertia = exact_dists(x, &labels, &c).iter().sum();
-    KMeans {
+    let km = KMeans {
         centroids: c,
         inertia,
         iterations_run: run,
-    }
+    };
+    (km, labels)
 }
 
 /// Exact f64 squared distance of every row to its labelled centre (as [`nearest`] computes it).
@@ -441,7 +453,7 @@ fn exact_dists(x: &Features, labels: &[u32], c: &Features) -> Vec<f64> {
 }
 
 /// Reassign after the centres moved from `old` to `c`, skipping points whose bounds prove their
-/// label unchanged (see [`lloyd`]); updates `labels` and both bounds in place.
+/// label unchanged (see [`lloyd_with_labels`]); updates `labels` and both bounds in place.
 fn hamerly_step(
     x: &Features,
     old: &Features,
@@ -739,6 +751,65 @@ mod tests {
             let labels = km.assign(&x).unwrap();
             let used: std::collections::BTreeSet<u32> = labels.into_iter().collect();
             assert!(used.len() >= 4);
+        }
+    }
+
+    /// Plain Lloyd (full assignment every iteration), the reference for the Hamerly path.
+    fn lloyd_plain(x: &Features, init: Features, iterations: usize) -> KMeans {
+        let k = init.rows();
+        let mut c = init;
+        let mut prev: Option<Vec<u32>> = None;
+        let mut run = 0;
+        for _ in 0..iterations {
+            let (labels, _) = nearest(x, &c);
+            if prev.as_ref() == Some(&labels) {
+                break;
+            }
+            run += 1;
+            c = update_centroids(x, &labels, &c, k);
+            prev = Some(labels);
+        }
+        let (_, dists) = nearest(x, &c);
+        KMeans {
+            centroids: c,
+            inertia: dists.iter().sum(),
+            iterations_run: run,
+        }
+    }
+
+    #[test]
+    fn hamerly_bounds_match_plain_lloyd_bit_for_bit() {
+        // Overlapping blobs: many points change centre over many iterations.
+        let (x, _) = blobs(6, 150, 5, 3.0, 21);
+        for (k, seed) in [(9, 1u64), (17, 2), (3, 3)] {
+            let mut rng = restart_rng(seed, 0);
+            let init = plus_plus(&x, k, &mut rng);
+            let (fast, labels) = lloyd_with_labels(&x, init.clone(), 40, 0.0);
+            let slow = lloyd_plain(&x, init, 40);
+            assert!(fast.iterations_run > 3, "k = {k}: too easy a case");
+            assert_eq!(labels, nearest(&x, &fast.centroids).0, "k = {k}");
+            assert_eq!(fast, slow, "k = {k}");
+        }
+    }
+
+    #[test]
+    fn second_nearest_lower_bound_holds() {
+        let (x, _) = blobs(4, 50, 6, 2.0, 8);
+        let (c, _) = blobs(11, 1, 6, 3.0, 9);
+        let rows: Vec<u32> = (0..x.rows() as u32).step_by(3).collect();
+        let (lab, dis, sec) = assign_rows(&x, Some(&rows), &c, true);
+        for (t, &i) in rows.iter().enumerate() {
+            let xr = x.row(i as usize);
+            let mut d: Vec<(f64, usize)> = (0..c.rows())
+                .map(|j| (sq_dist_f64(xr, c.row(j)), j))
+                .collect();
+            d.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+            assert_eq!(lab[t] as usize, d[0].1);
+            assert_eq!(dis[t], d[0].0);
+            assert!(
+                sec[t] <= d[1].0.sqrt() && sec[t] > 0.9 * d[1].0.sqrt(),
+                "{t}"
+            );
         }
     }
 

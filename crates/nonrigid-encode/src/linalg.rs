@@ -18,7 +18,7 @@ pub(crate) fn matmul_abt(a: &[f32], m: usize, k: usize, b: &[f32], n: usize, out
 
 /// Squared Euclidean distance in f64, summed in eight interleaved partial sums: a single running
 /// sum is a serial chain of f64 adds (about 4 cycles each) that the compiler may not reorder.
-#[inline]
+#[inline(always)]
 pub(crate) fn sq_dist_f64(a: &[f32], b: &[f32]) -> f64 {
     let mut acc = [0.0f64; 8];
     let mut ac = a.chunks_exact(8);
@@ -38,7 +38,7 @@ pub(crate) fn sq_dist_f64(a: &[f32], b: &[f32]) -> f64 {
 }
 
 /// `sum_t (x_t - mu_t)^2 w_t` in f64 with eight interleaved partial sums (see [`sq_dist_f64`]).
-#[inline]
+#[inline(always)]
 pub(crate) fn weighted_sq_dist_f64(x: &[f32], mu: &[f64], w: &[f64]) -> f64 {
     let mut acc = [0.0f64; 8];
     let mut xc = x.chunks_exact(8);
@@ -64,6 +64,7 @@ pub(crate) fn weighted_sq_dist_f64(x: &[f32], mu: &[f64], w: &[f64]) -> f64 {
 }
 
 /// Squared norm in f32 (for the approximate pass only).
+#[inline(always)]
 pub(crate) fn sq_norm_f32(a: &[f32]) -> f32 {
     a.iter().map(|v| v * v).sum()
 }
@@ -78,6 +79,7 @@ pub(crate) const LANES: usize = 16;
 
 /// Overwrite `s[j]` with `cn[j] - 2 s[j]` (approximate squared distance less `||x||^2`) and
 /// return the minimum. Exact min is order-independent, so lanes do not change the result.
+#[inline(always)]
 pub(crate) fn approx_dist_min(cn: &[f32], s: &mut [f32]) -> f32 {
     debug_assert_eq!(cn.len(), s.len());
     let mut lanes = [f32::INFINITY; LANES];
@@ -103,6 +105,7 @@ pub(crate) fn approx_dist_min(cn: &[f32], s: &mut [f32]) -> f32 {
 
 /// Indices `j` with `s[j] <= thr`, appended to `out` in increasing order. Whole lane chunks are
 /// tested first with a branch-free OR so that the (rare) hits cost the only scalar work.
+#[inline(always)]
 pub(crate) fn indices_at_most(s: &[f32], thr: f32, out: &mut Vec<u32>) {
     for (b, ch) in s.chunks(LANES).enumerate() {
         let hit = ch.iter().fold(false, |h, &v| h | (v <= thr));

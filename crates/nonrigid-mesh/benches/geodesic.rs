@@ -1,6 +1,7 @@
 //! The SNU workload: a 1,600 x 1,600 geodesic distance matrix (1,600 fast-marching solves) on a
 //! 10,242-vertex icosphere, plus one single-source solve. Run with
-//! `cargo bench -p nonrigid-mesh --bench geodesic`.
+//! `cargo bench -p nonrigid-mesh --bench geodesic`; with `GEODESIC_ONESHOT=1` in the environment
+//! it instead times one matrix and 100 single solves and exits (the criterion run takes minutes).
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use nonrigid_mesh::geodesic::GeodesicSolver;
@@ -15,7 +16,11 @@ fn bench(c: &mut Criterion) {
         let solver = GeodesicSolver::new(&mesh);
         let t = std::time::Instant::now();
         let m = solver.matrix(&points);
-        eprintln!("oneshot matrix: {:?} (checksum {})", t.elapsed(), m.iter().sum::<f64>());
+        eprintln!(
+            "oneshot matrix: {:?} (checksum {})",
+            t.elapsed(),
+            m.iter().sum::<f64>()
+        );
         let t = std::time::Instant::now();
         for s in 0..100 {
             black_box(solver.distances_from(&[s]));

@@ -21,8 +21,9 @@
 //! at the vertex usually carries the better value. An update is not clamped to be causal
 //! (`>= max(T_A, T_B)`): a value below an already final one only makes that vertex final sooner.
 //!
-//! The per-corner frames and the vertex -> corner table are built once in
-//! [`GeodesicSolver::new`], so the many solves of a geodesic distance matrix share them;
+//! The triangle frames are built once in [`GeodesicSolver::new`], stored per vertex as the list
+//! of (neighbour, third vertex, frame) updates it performs when it becomes final, so the many
+//! solves of a geodesic distance matrix share them;
 //! [`GeodesicSolver::matrix`] runs one solve per point in parallel (rayon) and stops each solve
 //! once all requested points are final. Hand-written: no maintained Rust crate offers fast
 //! marching on triangle meshes.
@@ -35,12 +36,14 @@ use rayon::prelude::*;
 #[derive(Debug, Clone, Copy)]
 struct Corner {
     /// `|AB|`; NaN when the triangle is too thin for a 2-D update.
-    c: f32,
-    cx: f32,
-    cy: f32,
+    c: f64,
+    /// `1 / (2 |AB|)`.
+    inv_2c: f64,
+    cx: f64,
+    cy: f64,
     /// `|A - C|` and `|B - C|`.
-    la: f32,
-    lb: f32,
+    la: f64,
+    lb: f64,
 }
 
 impl Corner {
@@ -54,14 +57,13 @@ impl Corner {
         let cy2 = (la - cx) * (la + cx);
         // Thin triangles give an ill-posed frame; they only get edge updates.
         let ok = c > 0.0 && cy2 > 1e-12 * la.max(lb).max(c).powi(2) && cy2.is_finite();
-        // Single precision halves the memory each pop streams through (the solve is bound by
-        // it); distances are still accumulated in f64, so they are good to ~1e-7 relative.
         Corner {
-            c: if ok { c as f32 } else { f32::NAN },
-            cx: cx as f32,
-            cy: cy2.max(0.0).sqrt() as f32,
-            la: la as f32,
-            lb: lb as f32,
+            c: if ok { c } else { f64::NAN },
+            inv_2c: 0.5 / c,
+            cx,
+            cy: cy2.max(0.0).sqrt(),
+            la,
+            lb,
         }
     }
 
@@ -69,18 +71,6 @@ impl Corner {
     #[inline]
     fn obtuse(&self) -> bool {
         self.la * self.la + self.lb * self.lb < self.c * self.c
-    }
-
-    /// The frame in double precision: `(c, cx, cy, la, lb)`.
-    #[inline]
-    fn f64s(&self) -> (f64, f64, f64, f64, f64) {
-        (
-            self.c as f64,
-            self.cx as f64,
-            self.cy as f64,
-            self.la as f64,
-            self.lb as f64,
-        )
     }
 }
 
@@ -236,7 +226,7 @@ impl GeodesicSolver {
                     let p = |v: u32| mesh.positions[v as usize];
                     let k = Corner::new(p(a), p(b), p(c));
                     if k.la.is_finite() {
-                        longest_edge = longest_edge.max(k.la as f64);
+                        longest_edge = longest_edge.max(k.la);
                     }
                     links[fill[a as usize] as usize] = Link {
                         target: c,
@@ -338,29 +328,27 @@ impl GeodesicSolver {
                 self.link_offsets[vi + 1] as usize,
             );
             for link in &self.links[s..e] {
-                {
-                    let tc = link.target as usize;
-                    // Only an obtuse corner can be improved after it is final: elsewhere the
-                    // update from two later-final vertices is no shorter.
-                    if alive[tc] && !link.k.obtuse() {
-                        continue;
-                    }
-                    let b = link.other as usize;
-                    let db = if alive[b] { dist[b] } else { f64::INFINITY };
-                    let cand = update(&link.k, d, db);
-                    // A final vertex is reopened when a triangle whose corners became final
-                    // after it gives a clearly shorter path (obtuse triangles), so the result is
-                    // the fixed point of the updates rather than an early edge path.
-                    let better = if alive[tc] {
-                        cand < dist[tc] * (1.0 - REOPEN_TOLERANCE)
-                    } else {
-                        cand < dist[tc]
-                    };
-                    if better {
-                        dist[tc] = cand;
-                        alive[tc] = false;
-                        ws.heap.push_or_decrease(tc as u32, cand);
-                    }
+                let tc = link.target as usize;
+                // Only an obtuse corner can be improved after it is final: elsewhere the
+                // update from two later-final vertices is no shorter.
+                if alive[tc] && !link.k.obtuse() {
+                    continue;
+                }
+                let b = link.other as usize;
+                let db = if alive[b] { dist[b] } else { f64::INFINITY };
+                let cand = update(&link.k, d, db);
+                // A final vertex is reopened when a triangle whose corners became final
+                // after it gives a clearly shorter path (obtuse triangles), so the result is
+                // the fixed point of the updates rather than an early edge path.
+                let better = if alive[tc] {
+                    cand < dist[tc] * (1.0 - REOPEN_TOLERANCE)
+                } else {
+                    cand < dist[tc]
+                };
+                if better {
+                    dist[tc] = cand;
+                    alive[tc] = false;
+                    ws.heap.push_or_decrease(tc as u32, cand);
                 }
             }
         }
@@ -376,13 +364,12 @@ const REOPEN_TOLERANCE: f64 = 1e-9;
 /// when the straight path from it to `C` crosses the edge `AB`, else the better edge path.
 #[inline]
 fn update(k: &Corner, da: f64, db: f64) -> f64 {
-    let (c, cx, cy, la, lb) = k.f64s();
-    let edge = (da + la).min(db + lb);
-    if !(da.is_finite() && db.is_finite()) || c.is_nan() {
+    let edge = (da + k.la).min(db + k.lb);
+    if !(da.is_finite() && db.is_finite()) || k.c.is_nan() {
         return edge;
     }
     // The source S is where the circles |SA| = da and |SB| = db meet, on the far side of AB.
-    let sx = ((da - db) * (da + db) + c * c) / (2.0 * c);
+    let sx = ((da - db) * (da + db) + k.c * k.c) * k.inv_2c;
     let h2 = (da - sx) * (da + sx);
     if h2.is_nan() || h2 < 0.0 {
         return edge; // the circles miss: the values are not those of one point source
@@ -390,12 +377,12 @@ fn update(k: &Corner, da: f64, db: f64) -> f64 {
     let sy = -h2.sqrt();
     // The segment S -> C crosses the line of AB at x0 = sx + (cx - sx) (-sy) / (cy - sy); it
     // must lie on the edge. Multiplied out by cy - sy > 0 to avoid the division.
-    let den = cy - sy;
-    let num = sx * den - (cx - sx) * sy;
-    if num.is_nan() || num < 0.0 || num > c * den {
+    let den = k.cy - sy;
+    let num = sx * den - (k.cx - sx) * sy;
+    if num.is_nan() || num < 0.0 || num > k.c * den {
         return edge;
     }
-    let t = ((cx - sx).powi(2) + (cy - sy).powi(2)).sqrt();
+    let t = ((k.cx - sx).powi(2) + (k.cy - sy).powi(2)).sqrt();
     t.min(edge)
 }
 
@@ -433,7 +420,7 @@ mod tests {
         .unwrap();
         let d = geodesic_from(&m, &[0]);
         let exact = norm([2.0, 0.3, 0.0]);
-        assert!((d[3] - exact).abs() < 1e-6, "{d:?}");
+        assert!((d[3] - exact).abs() < 1e-12, "{d:?}");
     }
 
     #[test]
@@ -443,7 +430,7 @@ mod tests {
         let d = geodesic_from(&m, &[0]);
         assert_eq!(d[0], 0.0);
         for dv in &d[1..4] {
-            assert!((dv - 1.0).abs() < 1e-6);
+            assert!((dv - 1.0).abs() < 1e-12);
         }
         assert!(d[4].is_infinite());
         assert!(geodesic_from(&m, &[]).iter().all(|x| x.is_infinite()));
@@ -462,8 +449,8 @@ mod tests {
                 worst = worst.max((d[v] - e).abs() / e);
             }
         }
-        // The point-source update is exact on flat meshes (up to the f32 frames).
-        assert!(worst < 1e-6, "worst relative error {worst}");
+        // The point-source update is exact on flat meshes.
+        assert!(worst < 1e-9, "worst relative error {worst}");
     }
 
     #[test]

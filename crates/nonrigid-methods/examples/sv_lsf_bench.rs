@@ -6,10 +6,24 @@
 //! cargo run --release -p nonrigid-methods --example sv_lsf_bench -- \
 //!     [classes] [per_class] [vertices] [all|centre|both] [paper|mid|small]
 //! ```
+//!
+//! With `time` as the fourth argument it instead times the per-shape LSF stages of the paper's
+//! setting (5,000 points, all pairs) on one thread, shape after shape, and prints a checksum of
+//! the pair counts (it must not change when only the computation changes):
+//!
+//! ```text
+//! RAYON_NUM_THREADS=1 cargo run --release -p nonrigid-methods --example sv_lsf_bench -- \
+//!     2 3 10000 time
+//! ```
 
 use nonrigid_eval::{evaluate, DistMatrix};
 use nonrigid_mesh::cache::DiskCache;
-use nonrigid_methods::sv_lsf::{PairRule, SvLsf, SvLsfParams, RUN_KPCA, RUN_SV};
+use nonrigid_encode::pca::Pca;
+use nonrigid_encode::Features;
+use nonrigid_methods::sv_lsf::{
+    oriented_points, shape_seed, LsfExtractor, LsfParams, PairRule, SparseProjector, SvLsf,
+    SvLsfParams, RUN_KPCA, RUN_SV,
+};
 use nonrigid_methods::{Context, Family, ShapeSet};
 use nonrigid_synth::{generate_model, model_seed};
 use rand::SeedableRng;
@@ -29,6 +43,7 @@ fn main() {
         _ => vec![PairRule::AllPairs, PairRule::CentreNeighbour],
     };
     let preset = arg(4, "mid");
+    let timing = arg(3, "") == "time";
 
     let t = Instant::now();
     let total = classes * per_class;
@@ -54,6 +69,11 @@ fn main() {
          mean {nv} vertices, made in {:.1}s",
         t.elapsed().as_secs_f64()
     );
+
+    if timing {
+        time_lsf(&set);
+        return;
+    }
 
     for rule in rules {
         let mut params = match preset.as_str() {
@@ -106,6 +126,114 @@ fn main() {
                 r.notes.join("; ")
             );
         }
+    }
+}
+
+/// Times the per-shape stages (sampling, extractor, pair counts, sparse projection) one shape
+/// at a time on the calling thread.
+fn time_lsf(set: &ShapeSet) {
+    let p = LsfParams::default();
+    let (mut t_pts, mut t_ex, mut t_counts, mut t_proj) = (0.0, 0.0, 0.0, 0.0);
+    let mut checksum: u64 = 0xcbf2_9ce4_8422_2325;
+    let mut pairs: u64 = 0;
+    for (i, mesh) in set.meshes.iter().enumerate() {
+        let seed = shape_seed(1, &set.hashes[i]);
+        let t = Cpu::now();
+        let pts = oriented_points(mesh, p.n_points, seed).expect("points");
+        t_pts += t.elapsed().as_secs_f64();
+        let t = Cpu::now();
+        let ex = LsfExtractor::new(&pts, &p, seed);
+        t_ex += t.elapsed().as_secs_f64();
+        {
+            use kiddo::{immutable::float::kdtree::ImmutableKdTree, SquaredEuclidean};
+            use rand::Rng;
+            let tree: ImmutableKdTree<f64, u32, 3, 32> = ImmutableKdTree::new_from_slice(&pts.points);
+            let radii = nonrigid_methods::sv_lsf::lsf::soi_radii(pts.points.len(), &p, seed);
+            let t = Cpu::now();
+            let mut tot = 0usize;
+            let mut mem = Vec::new();
+            for c in 0..pts.points.len() {
+                let mut v: Vec<u32> = tree
+                    .within_unsorted::<SquaredEuclidean>(&pts.points[c], radii[c] * radii[c])
+                    .into_iter()
+                    .map(|x| x.item)
+                    .collect();
+                v.sort_unstable();
+                tot += v.len();
+                mem.push(v);
+            }
+            let tq = t.elapsed().as_secs_f64();
+            let t = Cpu::now();
+            let mut s = 0usize;
+            for c in 0..pts.points.len() {
+                let mut rng = ChaCha8Rng::seed_from_u64(seed);
+                rng.set_stream(c as u64 + 1);
+                let m = mem[c].len().max(2);
+                for _ in 0..2000 {
+                    s += rng.random_range(0..m) + rng.random_range(0..m - 1);
+                }
+            }
+            let tr = t.elapsed().as_secs_f64();
+            let t = Cpu::now();
+            let mut rng = ChaCha8Rng::seed_from_u64(seed);
+            let idx: Vec<(usize, usize)> = (0..7_000_000).map(|_| (rng.random_range(0..5000), rng.random_range(0..5000))).collect();
+            let t0 = t.elapsed().as_secs_f64();
+            let t = Cpu::now();
+            let mut h = 0usize;
+            for &(a, b) in &idx {
+                h += nonrigid_methods::sv_lsf::lsf::pair_bin(pts.points[a], pts.normals[a], pts.points[b], pts.normals[b], 0.3).unwrap_or(0);
+            }
+            let tb = t.elapsed().as_secs_f64();
+            println!("  query+sort {tq:.4}s (mean {} members), rng {tr:.4}s, idx gen {t0:.4}s, 7M pair_bin {tb:.4}s [{s} {h}]", tot / pts.points.len());
+        }
+        let t = Cpu::now();
+        let counts: Vec<_> = (0..ex.len()).map(|c| ex.counts(c)).collect();
+        t_counts += t.elapsed().as_secs_f64();
+        for (c, tot) in &counts {
+            pairs += *tot as u64;
+            for &k in c.iter() {
+                checksum = (checksum ^ k as u64).wrapping_mul(0x0100_0000_01b3);
+            }
+        }
+        // A PCA of this shape's own first 500 LSFs: enough to time the projection.
+        let rows: Vec<Vec<f32>> = (0..500).map(|c| ex.lsf(c)).collect();
+        let pca = Pca::fit(&Features::from_rows(&rows).unwrap(), 64, false).unwrap();
+        let proj = SparseProjector::new(&pca).unwrap();
+        let mut out = vec![0.0f32; 64];
+        let t = Cpu::now();
+        for (c, tot) in &counts {
+            proj.project(c, *tot, &mut out);
+        }
+        t_proj += t.elapsed().as_secs_f64();
+    }
+    let n = set.len() as f64;
+    println!(
+        "per shape: points {:.4}s, extractor {:.4}s, counts {:.4}s, projection {:.4}s; \
+         {:.0} pairs/shape; checksum {checksum:016x}",
+        t_pts / n,
+        t_ex / n,
+        t_counts / n,
+        t_proj / n,
+        pairs as f64 / n
+    );
+}
+
+/// This thread's CPU time (Linux schedstat, nanoseconds): the machine is shared, so wall time
+/// says little about the code.
+struct Cpu(u64);
+
+impl Cpu {
+    fn read() -> u64 {
+        std::fs::read_to_string("/proc/thread-self/schedstat")
+            .ok()
+            .and_then(|s| s.split_whitespace().next()?.parse().ok())
+            .unwrap_or(0)
+    }
+    fn now() -> Cpu {
+        Cpu(Cpu::read())
+    }
+    fn elapsed(&self) -> std::time::Duration {
+        std::time::Duration::from_nanos(Cpu::read() - self.0)
     }
 }
 

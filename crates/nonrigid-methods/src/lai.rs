@@ -293,6 +293,9 @@ impl Family for Lai {
                 )));
             }
         }
+        if shapes.is_empty() {
+            return Err(MethodError::Failed("Lai et al.: empty database".into()));
+        }
         let descs = self.descriptors(shapes, ctx, "Lai global descriptors")?;
         let parts = feature_vectors(&descs);
         let mut out = Vec::new();

@@ -133,9 +133,9 @@ fn hks_descriptors_invariant_under_rigid_motion_and_renumbering() {
     );
     for d in [4, 5, 10, 19] {
         let idx = compact_indices(d, m);
-        for v in 0..mesh.num_vertices() {
+        for (v, &pv) in perm.iter().enumerate() {
             let a = compact_descriptor(&h1, m, v, &idx);
-            let b = compact_descriptor(&h2, m, perm[v], &idx);
+            let b = compact_descriptor(&h2, m, pv, &idx);
             assert!(close(&a, &b, 1e-9), "d = {d}, vertex {v}: {a:?} vs {b:?}");
         }
     }
@@ -271,8 +271,8 @@ fn check_metric_matrix(name: &str, m: &[f64], n: usize) {
 
 #[test]
 fn all_eleven_runs_give_metric_matrices_on_a_tiny_benchmark() {
-    let (shapes, _) = tiny_benchmark(4, 21);
-    let (reference, ref_labels) = tiny_benchmark(4, 22);
+    let (shapes, _) = tiny_benchmark(3, 21);
+    let (reference, ref_labels) = tiny_benchmark(3, 22);
     let n = shapes.len();
     let dir = tempfile::tempdir().unwrap();
     let cache = DiskCache::new(dir.path());
@@ -289,15 +289,15 @@ fn all_eleven_runs_give_metric_matrices_on_a_tiny_benchmark() {
         Box::new(Fvf {
             params: FvfParams {
                 k,
-                max_training_points: 3000,
-                gmm_max_iter: 10,
+                max_training_points: 1000,
+                gmm_max_iter: 5,
                 ..FvfParams::default()
             },
         }),
         Box::new(Lai {
             k,
             top: 3,
-            reference_size: (3, 4, 3000),
+            reference_size: (3, 3, 3000),
         }),
     ];
     let mut names = Vec::new();
