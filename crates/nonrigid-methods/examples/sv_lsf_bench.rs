@@ -175,6 +175,12 @@ fn time_lsf(set: &ShapeSet) {
             }
             let tr = t.elapsed().as_secs_f64();
             let t = Cpu::now();
+            let mut big = vec![0u32; 20_000_000];
+            ChaCha8Rng::seed_from_u64(seed).fill(&mut big[..]);
+            s += big[12345] as usize;
+            let tf = t.elapsed().as_secs_f64();
+            println!("  fill 20M u32 {tf:.4}s");
+            let t = Cpu::now();
             let mut rng = ChaCha8Rng::seed_from_u64(seed);
             let idx: Vec<(usize, usize)> = (0..7_000_000).map(|_| (rng.random_range(0..5000), rng.random_range(0..5000))).collect();
             let t0 = t.elapsed().as_secs_f64();

@@ -14,7 +14,7 @@
 //! Hand-written: no crate computes surflet-pair features; the neighbour queries use kiddo.
 
 use kiddo::{immutable::float::kdtree::ImmutableKdTree, SquaredEuclidean};
-use rand::{Rng, SeedableRng};
+use rand::{Rng, RngCore, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 use std::num::NonZero;
@@ -127,6 +127,11 @@ pub fn pair_features(p1: V3, n1: V3, p2: V3, n2: V3) -> Option<[f64; 4]> {
 /// degenerate pair. Same bins as quantising [`pair_features`], but without the `atan2`: the
 /// alpha bin follows from cos(alpha) against cos(pi/5) and cos(3 pi/5) and the sign of
 /// sin(alpha), compared on squares (this is the inner loop of the whole method).
+///
+/// Written for speed without changing a single result: the two normals' projections on d are
+/// computed once and reused for gamma (negating d negates the dot product exactly), u.n2 does
+/// not depend on which point is the origin, the quantisation truncates instead of calling
+/// `floor` (equal once clamped to the bins) and the alpha tier is chosen without branches.
 #[inline]
 pub fn pair_bin(p1: V3, n1: V3, p2: V3, n2: V3, d_max: f64) -> Option<usize> {
     let d = sub(p2, p1);
@@ -134,11 +139,19 @@ pub fn pair_bin(p1: V3, n1: V3, p2: V3, n2: V3, d_max: f64) -> Option<usize> {
     if dist2 <= 1e-24 {
         return None;
     }
-    let (ns, nt, d) = if dot(n1, d).abs() <= dot(n2, d).abs() {
-        (n1, n2, d)
-    } else {
-        (n2, n1, [-d[0], -d[1], -d[2]])
-    };
+    let a1 = dot(n1, d);
+    let a2 = dot(n2, d);
+    // Wahl's rule: the origin is the point whose normal makes the larger angle with d. The
+    // swap is a bit-mask select (the sign of the pair is unpredictable, so a branch misses
+    // half the time).
+    let keep = mask(a1.abs() <= a2.abs());
+    let ns = [select(keep, n1[0], n2[0]), select(keep, n1[1], n2[1]), select(keep, n1[2], n2[2])];
+    let nt = [select(keep, n2[0], n1[0]), select(keep, n2[1], n1[1]), select(keep, n2[2], n1[2])];
+    let d = [
+        select(keep, d[0], -d[0]),
+        select(keep, d[1], -d[1]),
+        select(keep, d[2], -d[2]),
+    ];
     let v = cross(d, ns);
     let vv = dot(v, v);
     if vv <= 1e-24 * dist2 {
@@ -147,32 +160,43 @@ pub fn pair_bin(p1: V3, n1: V3, p2: V3, n2: V3, d_max: f64) -> Option<usize> {
     let dist = dist2.sqrt();
     let inv_v = 1.0 / vv.sqrt();
     let beta = dot(v, nt) * inv_v;
-    let gamma = dot(ns, d) / dist;
+    let gamma = select(keep, a1, -a2) / dist;
     // alpha = atan2(y, x) with x = u.n2 and y = w.n2 (w = u x v / |v|).
-    let x = dot(ns, nt);
+    let x = dot(n1, n2);
     let y = dot(cross(ns, v), nt) * inv_v;
     let r2 = x * x + y * y;
     let (c1, c3) = (ALPHA_COS[0], ALPHA_COS[1]);
-    // |alpha| < pi/5  <=>  x > c1 r;  |alpha| < 3pi/5  <=>  x > c3 r (c3 < 0).
-    let tier = if r2 <= 1e-24 || (x > 0.0 && x * x > c1 * c1 * r2) {
-        0
-    } else if x >= 0.0 || x * x < c3 * c3 * r2 {
-        1
-    } else {
-        2
-    };
+    // |alpha| < pi/5  <=>  x > c1 r;  |alpha| < 3pi/5  <=>  x > c3 r (c3 < 0). Non-short-circuit
+    // operators keep the tier free of branches.
+    let tier0 = (r2 <= 1e-24) | ((x > 0.0) & (x * x > c1 * c1 * r2));
+    let tier1 = (x >= 0.0) | (x * x < c3 * c3 * r2);
+    let tier = (!tier0) as i64 * (1 + (!tier1) as i64);
     // floor((alpha + pi) / (2 pi) * 5): alpha = 0 is bin 2, positive angles bins 3 and 4.
-    let ia = match (tier, y >= 0.0) {
-        (0, _) => 2,
-        (1, true) => 3,
-        (1, false) => 1,
-        (_, true) => 4,
-        (_, false) => 0,
-    };
-    let ib = bin(beta, -1.0, 1.0);
-    let ig = bin(gamma, -1.0, 1.0);
-    let id = bin(dist / d_max, 0.0, 1.0);
+    let sign = 2 * ((y >= 0.0) as i64) - 1;
+    let ia = (2 + sign * tier) as usize;
+    let ib = quantise((beta + 1.0) * 0.5);
+    let ig = quantise((gamma + 1.0) * 0.5);
+    let id = quantise(dist / d_max);
     Some(((ia * BINS + ib) * BINS + ig) * BINS + id)
+}
+
+/// All ones when `b`, else zero: the mask of [`select`].
+#[inline]
+fn mask(b: bool) -> u64 {
+    (b as u64).wrapping_neg()
+}
+
+/// `a` where `m` is all ones, `b` where it is zero, bit for bit.
+#[inline]
+fn select(m: u64, a: f64, b: f64) -> f64 {
+    f64::from_bits((a.to_bits() & m) | (b.to_bits() & !m))
+}
+
+/// The bin of t in [0, 1] among five, as [`bin`]: truncation equals `floor` for t >= 0 and
+/// both clamp to bin 0 below (NaN too).
+#[inline]
+fn quantise(t: f64) -> usize {
+    ((t * BINS as f64) as i64).clamp(0, BINS as i64 - 1) as usize
 }
 
 /// cos(pi/5) and cos(3 pi/5): the alpha bin edges folded onto |alpha|.
@@ -213,6 +237,59 @@ pub fn soi_radii(n: usize, params: &LsfParams, seed: u64) -> Vec<f64> {
         .collect()
 }
 
+/// Reusable per-thread buffers of [`LsfExtractor::counts_with`].
+#[derive(Debug, Default, Clone)]
+pub struct Scratch {
+    members: Vec<u32>,
+    pts: Vec<V3>,
+    nrm: Vec<V3>,
+    rand: Vec<u32>,
+}
+
+/// Uniform integers drawn exactly as `rng.random_range(0..n)` with `n` < 2^32 (rand 0.9's
+/// widening-multiply method with one extra word when the first is biased) from the same ChaCha
+/// stream, but read from a buffer filled in one call: the per-call overhead was a sixth of the
+/// LSF time. Filling `[u32]` consumes the stream word by word, like `next_u32`.
+struct Draws<'a> {
+    rng: &'a mut ChaCha8Rng,
+    buf: &'a mut Vec<u32>,
+    pos: usize,
+}
+
+impl<'a> Draws<'a> {
+    fn new(rng: &'a mut ChaCha8Rng, buf: &'a mut Vec<u32>, expected: usize) -> Self {
+        buf.clear();
+        buf.resize(expected, 0);
+        rng.fill(&mut buf[..]);
+        Draws { rng, buf, pos: 0 }
+    }
+
+    #[inline]
+    fn word(&mut self) -> u32 {
+        match self.buf.get(self.pos) {
+            Some(&w) => {
+                self.pos += 1;
+                w
+            }
+            // Past the buffer (only after a biased draw asked for its extra word): the words
+            // that follow in the stream.
+            None => self.rng.next_u32(),
+        }
+    }
+
+    /// A uniform integer in 0..n (n >= 1).
+    #[inline]
+    fn below(&mut self, n: u32) -> u32 {
+        let m = self.word() as u64 * n as u64;
+        let (mut result, lo) = ((m >> 32) as u32, m as u32);
+        if lo > n.wrapping_neg() {
+            let hi = ((self.word() as u64 * n as u64) >> 32) as u32;
+            result += lo.checked_add(hi).is_none() as u32;
+        }
+        result
+    }
+}
+
 /// Computes LSFs of an oriented point set on demand: a k-d tree over the points plus each SOI's
 /// radius.
 pub struct LsfExtractor<'a> {
@@ -245,36 +322,43 @@ impl<'a> LsfExtractor<'a> {
         self.pts.points.is_empty()
     }
 
-    /// The points inside SOI `c` (centre included), sorted by index so that the pair sampling
-    /// does not depend on the tree's traversal order, and the radius actually used.
-    fn soi_members(&self, c: usize) -> (Vec<u32>, f64) {
+    /// The points inside SOI `c` (centre included) into `members`, sorted by index so that the
+    /// pair sampling does not depend on the tree's traversal order; returns the radius used.
+    fn soi_members(&self, c: usize, members: &mut Vec<u32>) -> f64 {
         let p = self.pts.points[c];
         let r = self.radii[c];
-        let mut members: Vec<u32> = self
-            .tree
-            .within_unsorted::<SquaredEuclidean>(&p, r * r)
-            .into_iter()
-            .map(|nn| nn.item)
-            .collect();
+        members.clear();
+        members.extend(
+            self.tree
+                .within_unsorted::<SquaredEuclidean>(&p, r * r)
+                .into_iter()
+                .map(|nn| nn.item),
+        );
         let mut r_used = r;
         let want = (self.params.min_neighbours + 1).min(self.len());
         if members.len() < want {
             if let Some(k) = NonZero::new(want) {
                 let nn = self.tree.nearest_n::<SquaredEuclidean>(&p, k);
                 r_used = nn.iter().map(|x| x.distance.sqrt()).fold(r, f64::max);
-                members = nn.into_iter().map(|x| x.item).collect();
+                members.clear();
+                members.extend(nn.into_iter().map(|x| x.item));
             }
         }
         members.sort_unstable();
         members.dedup();
-        (members, r_used)
+        r_used
     }
 
     /// The LSF of SOI `c`, written into `out` (length [`LSF_DIM`]); sums to 1. An SOI without a
     /// single non-degenerate pair (all points coincident) gets the uniform histogram.
     pub fn lsf_into(&self, c: usize, out: &mut [f32]) {
+        self.lsf_into_with(c, out, &mut Scratch::default());
+    }
+
+    /// [`Self::lsf_into`] with the caller's reusable buffers.
+    pub fn lsf_into_with(&self, c: usize, out: &mut [f32], scratch: &mut Scratch) {
         debug_assert_eq!(out.len(), LSF_DIM);
-        let (counts, total) = self.counts(c);
+        let (counts, total) = self.counts_with(c, scratch);
         if total == 0 {
             out.fill(1.0 / LSF_DIM as f32);
         } else {
@@ -287,14 +371,27 @@ impl<'a> LsfExtractor<'a> {
 
     /// The pair counts of SOI `c` per bin and their total (the LSF is `counts / total`).
     pub fn counts(&self, c: usize) -> ([u32; LSF_DIM], u32) {
-        let (members, r) = self.soi_members(c);
+        self.counts_with(c, &mut Scratch::default())
+    }
+
+    /// [`Self::counts`] with the caller's reusable buffers (no allocation once they have grown).
+    pub fn counts_with(&self, c: usize, scratch: &mut Scratch) -> ([u32; LSF_DIM], u32) {
+        let r = self.soi_members(c, &mut scratch.members);
+        let members = &scratch.members;
+        // The SOI's points gathered in member order: the sampled pairs then read a few KB
+        // instead of jumping over the whole shape's arrays.
+        scratch.pts.clear();
+        scratch.nrm.clear();
+        for &j in members {
+            scratch.pts.push(self.pts.points[j as usize]);
+            scratch.nrm.push(self.pts.normals[j as usize]);
+        }
+        let (pts, nrm) = (&scratch.pts, &scratch.nrm);
         let mut counts = [0u32; LSF_DIM];
         let mut total = 0u32;
-        let pts = &self.pts.points;
-        let nrm = &self.pts.normals;
-        let mut add = |i: usize, j: usize, d_max: f64| {
-            if let Some(b) = pair_bin(pts[i], nrm[i], pts[j], nrm[j], d_max) {
-                counts[b] += 1;
+        let mut add = |a: usize, b: usize, d_max: f64| {
+            if let Some(k) = pair_bin(pts[a], nrm[a], pts[b], nrm[b], d_max) {
+                counts[k] += 1;
                 total += 1;
             }
         };
@@ -310,26 +407,25 @@ impl<'a> LsfExtractor<'a> {
                 if n_pairs <= cap {
                     for a in 0..m {
                         for b in a + 1..m {
-                            add(members[a] as usize, members[b] as usize, d_max);
+                            add(a, b, d_max);
                         }
                     }
                 } else {
+                    let mut draw = Draws::new(&mut rng, &mut scratch.rand, 2 * cap);
+                    let (ma, mb) = (m as u32, m as u32 - 1);
                     for _ in 0..cap {
-                        let a = rng.random_range(0..m);
-                        let mut b = rng.random_range(0..m - 1);
+                        let a = draw.below(ma);
+                        let mut b = draw.below(mb);
                         if b >= a {
                             b += 1;
                         }
-                        add(members[a] as usize, members[b] as usize, d_max);
+                        add(a as usize, b as usize, d_max);
                     }
                 }
             }
             PairRule::CentreNeighbour => {
-                let mut others: Vec<u32> = members
-                    .iter()
-                    .copied()
-                    .filter(|&j| j as usize != c)
-                    .collect();
+                let centre = members.binary_search(&(c as u32)).ok();
+                let mut others: Vec<usize> = (0..m).filter(|&k| Some(k) != centre).collect();
                 if others.len() > cap {
                     // Partial Fisher-Yates: a seeded sample without replacement.
                     for k in 0..cap {
@@ -338,8 +434,13 @@ impl<'a> LsfExtractor<'a> {
                     }
                     others.truncate(cap);
                 }
-                for &j in &others {
-                    add(c, j as usize, r);
+                let p = self.pts.points[c];
+                let n = self.pts.normals[c];
+                for &k in &others {
+                    if let Some(b) = pair_bin(p, n, pts[k], nrm[k], r) {
+                        counts[b] += 1;
+                        total += 1;
+                    }
                 }
             }
         }

@@ -52,7 +52,7 @@
 
 pub mod lsf;
 
-pub use lsf::{LsfExtractor, LsfParams, OrientedPoints, PairRule, LSF_DIM};
+pub use lsf::{LsfExtractor, LsfParams, OrientedPoints, PairRule, Scratch, LSF_DIM};
 
 use crate::family::Dissimilarity;
 use crate::{Context, Family, MethodError, RunResult, ShapeSet};
@@ -176,7 +176,9 @@ pub fn lsf_rows(ex: &LsfExtractor, which: &[usize]) -> Features {
     f.data
         .par_chunks_mut(LSF_DIM)
         .zip(which.par_iter())
-        .for_each(|(row, &c)| ex.lsf_into(c, row));
+        .for_each_init(Scratch::default, |scratch, (row, &c)| {
+            ex.lsf_into_with(c, row, scratch)
+        });
     f
 }
 
@@ -263,10 +265,13 @@ pub fn shape_lsf_projected(
     let ex = LsfExtractor::new(&pts, p, seed);
     let q = proj.dim();
     let mut f = Features::zeros(ex.len(), q);
-    f.data.par_chunks_mut(q).enumerate().for_each(|(c, row)| {
-        let (counts, total) = ex.counts(c);
-        proj.project(&counts, total, row);
-    });
+    f.data
+        .par_chunks_mut(q)
+        .enumerate()
+        .for_each_init(Scratch::default, |scratch, (c, row)| {
+            let (counts, total) = ex.counts_with(c, scratch);
+            proj.project(&counts, total, row);
+        });
     Ok(f)
 }
 
