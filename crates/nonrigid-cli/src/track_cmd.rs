@@ -36,6 +36,9 @@ pub struct TrackArgs {
     /// Leave unusable meshes out of the database (and their classes) instead of stopping.
     #[arg(long)]
     skip_bad: bool,
+    /// Warn about (and leave out) meshes the .cla does not list, instead of stopping.
+    #[arg(long)]
+    allow_unlisted: bool,
     /// Per-mesh cache folder (default: OUT/cache).
     #[arg(long)]
     cache: Option<PathBuf>,
@@ -146,6 +149,7 @@ pub fn run_track(a: TrackArgs) -> anyhow::Result<()> {
         jobs: a.jobs,
         quiet: a.quiet,
         skip_bad: a.skip_bad,
+        allow_unlisted: a.allow_unlisted,
         cache: a.cache,
         seed: a.seed,
         reference: a.reference,

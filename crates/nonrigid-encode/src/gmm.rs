@@ -7,7 +7,8 @@
 //!   the M-step objective under that constraint, so EM stays monotone.
 //! * Posteriors by log-sum-exp. Fast path: the log-densities of all components are a single f32
 //!   faer product `[x^2, x] * [-1/(2 var), mu/var]^T` on data centred by the training mean; every
-//!   component within `LOG_MARGIN` (plus a rigorous f32 rounding bound) of the best is then
+//!   component within `LOG_MARGIN` (plus a rigorous f32 rounding bound,
+//!   `|z|.|w| <= ||z|| ||w||` by Cauchy-Schwarz, so no second product) of the best is then
 //!   re-scored exactly in f64. Components further below carry relative posterior `< e^-40` and are
 //!   dropped, so posteriors are stored sparsely ([`Posteriors`]); in 64-D they are nearly hard.
 //! * Convergence on the mean per-point log-likelihood.

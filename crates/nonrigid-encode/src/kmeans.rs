@@ -10,7 +10,10 @@
 //! the minimum are then re-scored exactly in f64, so labels and inertia are those of an exact f64
 //! computation. k-means++ prunes distance updates with the triangle inequality: a new centre c
 //! cannot be closer to x than x's current centre a when `||c - a||^2 >= 4 D(x)` (Elkan 2003,
-//! lemma 1), so most points are skipped without being read.
+//! lemma 1), so most points are skipped without being read. Lloyd iterations after the first skip
+//! the points whose Hamerly bounds (Hamerly 2010, "Making k-means even faster", Alg. 2) prove
+//! their centre unchanged; the result is bit-identical to a full assignment every iteration.
+//! The scans after the product run in AVX2 code where the CPU has it (same bits either way).
 //!
 //! Determinism: rows are processed in fixed blocks, reductions run in block order, and every random
 //! draw comes from a ChaCha8 stream seeded by [`KMeansParams::seed`]; results do not depend on the
@@ -522,6 +525,9 @@ fn hamerly_step(
         })
         .collect();
     let rows: Vec<u32> = flagged.into_iter().flatten().collect();
+    if std::env::var("KM_DEBUG").is_ok() {
+        eprintln!("hamerly: {} of {} reassigned", rows.len(), labels.len());
+    }
     if rows.is_empty() {
         return;
     }

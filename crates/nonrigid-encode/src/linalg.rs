@@ -1,6 +1,7 @@
 //! Thin wrappers over faer's matrix product for row-major f32 blocks (the fast path of the
-//! k-means assignment and the GMM E-step). Always sequential: callers parallelise over fixed row
-//! blocks with rayon, so results do not depend on the thread count.
+//! k-means assignment and the GMM E-step), plus the hand-unrolled scans that follow it. The
+//! product is always sequential: callers parallelise over fixed row blocks with rayon (one block
+//! per core keeps both cores on a 1024 x K product), so results do not depend on the thread count.
 
 use faer::linalg::matmul::matmul;
 use faer::{Accum, MatMut, MatRef, Par};

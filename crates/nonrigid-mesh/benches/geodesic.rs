@@ -1,7 +1,9 @@
 //! The SNU workload: a 1,600 x 1,600 geodesic distance matrix (1,600 fast-marching solves) on a
 //! 10,242-vertex icosphere, plus one single-source solve. Run with
 //! `cargo bench -p nonrigid-mesh --bench geodesic`; with `GEODESIC_ONESHOT=1` in the environment
-//! it instead times one matrix and 100 single solves and exits (the criterion run takes minutes).
+//! it instead times, on icosphere(5) (10,242 vertices) and icosphere(4) (2,562 vertices, the
+//! size of the small benchmark's meshes), one 1,600-point matrix and 200 single-thread solves,
+//! and exits (the criterion run takes minutes).
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use nonrigid_mesh::geodesic::GeodesicSolver;
@@ -9,25 +11,38 @@ use nonrigid_mesh::primitives::icosphere;
 use nonrigid_mesh::sample::farthest_point_sampling;
 use std::hint::black_box;
 
-fn bench(c: &mut Criterion) {
-    let mesh = icosphere(5);
+/// One timing of each kind, printed to stderr.
+fn oneshot(subdivisions: u32) {
+    let mesh = icosphere(subdivisions);
     let points = farthest_point_sampling(&mesh, 1600, 0);
+    let t = std::time::Instant::now();
+    let solver = GeodesicSolver::new(&mesh);
+    let built = t.elapsed();
+    let t = std::time::Instant::now();
+    let m = solver.matrix(&points);
+    let wall = t.elapsed();
+    // The matrix solves stop early; single solves run to the end, one thread.
+    let t = std::time::Instant::now();
+    for &s in points.iter().take(200) {
+        black_box(solver.distances_from(&[s]));
+    }
+    let single = t.elapsed() / 200;
+    eprintln!(
+        "icosphere({subdivisions}) {} vertices: new {built:?}, matrix 1600 {wall:?} wall \
+         (checksum {:.6}), single solve {single:?}",
+        mesh.num_vertices(),
+        m.iter().sum::<f64>(),
+    );
+}
+
+fn bench(c: &mut Criterion) {
     if std::env::var_os("GEODESIC_ONESHOT").is_some() {
-        let solver = GeodesicSolver::new(&mesh);
-        let t = std::time::Instant::now();
-        let m = solver.matrix(&points);
-        eprintln!(
-            "oneshot matrix: {:?} (checksum {})",
-            t.elapsed(),
-            m.iter().sum::<f64>()
-        );
-        let t = std::time::Instant::now();
-        for s in 0..100 {
-            black_box(solver.distances_from(&[s]));
-        }
-        eprintln!("oneshot 100 single solves: {:?}", t.elapsed());
+        oneshot(5);
+        oneshot(4);
         return;
     }
+    let mesh = icosphere(5);
+    let points = farthest_point_sampling(&mesh, 1600, 0);
     let mut g = c.benchmark_group("geodesic");
     g.sample_size(10);
     g.bench_function("solver_new_icosphere5", |b| {

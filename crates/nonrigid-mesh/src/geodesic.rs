@@ -28,62 +28,61 @@
 //! once all requested points are final. Hand-written: no maintained Rust crate offers fast
 //! marching on triangle meshes.
 
+use crate::trimesh::{cross, dot, norm, sub};
 use crate::TriMesh;
 use rayon::prelude::*;
 
-/// Precomputed geometry of a triangle `A, B, C` for updating `C` from `A`, `B`, in the
-/// triangle's own frame: `A` at the origin, `B` at `(c, 0)`, `C` at `(cx, cy)` with `cy > 0`.
+/// One triangle `A, B, C` seen from its corner `A`: what `A` does to `B` and `C` when it
+/// becomes final. Stored per `A`, contiguously (64 bytes, one cache line), so a pop reads one
+/// block of memory and no geometry is recomputed during a solve. Updating `C` over the edge
+/// `AB` uses the frame `A = (0, 0)`, `B = (|AB|, 0)`, `C = |AC| (cos a, sin a)`; updating `B`
+/// over `AC` is the same with `B` and `C` swapped, so both share the angle `a` at `A`.
 #[derive(Debug, Clone, Copy)]
 struct Corner {
-    /// `|AB|`; NaN when the triangle is too thin for a 2-D update.
-    c: f64,
-    /// `1 / (2 |AB|)`.
-    inv_2c: f64,
-    cx: f64,
-    cy: f64,
-    /// `|A - C|` and `|B - C|`.
-    la: f64,
-    lb: f64,
+    b: u32,
+    c: u32,
+    /// `|AB|`, `|AC|`, `|BC|`.
+    lab: f64,
+    lac: f64,
+    lbc: f64,
+    /// Cosine and sine of the angle at `A`.
+    cos_a: f64,
+    sin_a: f64,
+    /// `1 / (2 |AB|)` and `1 / (2 |AC|)`; NaN when the triangle is too thin for a 2-D update
+    /// of `C` (resp. `B`), which then only gets edge updates.
+    inv_2ab: f64,
+    inv_2ac: f64,
 }
 
 impl Corner {
-    /// The frame of `C` over the edge `A B`.
-    fn new(pa: [f64; 3], pb: [f64; 3], pc: [f64; 3]) -> Self {
-        let len = |u: [f64; 3], v: [f64; 3]| {
-            ((u[0] - v[0]).powi(2) + (u[1] - v[1]).powi(2) + (u[2] - v[2]).powi(2)).sqrt()
+    /// The record of corner `pa` in triangle `pa, pb, pc` (vertex indices `b`, `c`).
+    fn new(b: u32, c: u32, pa: [f64; 3], pb: [f64; 3], pc: [f64; 3]) -> Self {
+        let (u, v) = (sub(pb, pa), sub(pc, pa));
+        let (lab, lac, lbc) = (norm(u), norm(v), norm(sub(pc, pb)));
+        // From the vectors rather than the law of cosines: exact for thin angles.
+        let (cos_a, sin_a) = (dot(u, v) / (lab * lac), norm(cross(u, v)) / (lab * lac));
+        let big = lab.max(lac).max(lbc).powi(2);
+        // Thin triangles give an ill-posed frame (height over the edge ~ 0).
+        let inv = |base: f64, side: f64| {
+            let h2 = (side * sin_a).powi(2);
+            if base > 0.0 && h2 > 1e-12 * big && h2.is_finite() && cos_a.is_finite() {
+                0.5 / base
+            } else {
+                f64::NAN
+            }
         };
-        let (la, lb, c) = (len(pa, pc), len(pb, pc), len(pa, pb));
-        let cx = (la * la - lb * lb + c * c) / (2.0 * c);
-        let cy2 = (la - cx) * (la + cx);
-        // Thin triangles give an ill-posed frame; they only get edge updates.
-        let ok = c > 0.0 && cy2 > 1e-12 * la.max(lb).max(c).powi(2) && cy2.is_finite();
         Corner {
-            c: if ok { c } else { f64::NAN },
-            inv_2c: 0.5 / c,
-            cx,
-            cy: cy2.max(0.0).sqrt(),
-            la,
-            lb,
+            b,
+            c,
+            lab,
+            lac,
+            lbc,
+            cos_a,
+            sin_a,
+            inv_2ab: inv(lab, lac),
+            inv_2ac: inv(lac, lab),
         }
     }
-
-    /// The angle at `C` is obtuse, so `C` can be final before `A` and `B` and improved later.
-    #[inline]
-    fn obtuse(&self) -> bool {
-        self.la * self.la + self.lb * self.lb < self.c * self.c
-    }
-}
-
-/// What a vertex `A` that becomes final does to one neighbour `C` through one triangle
-/// `A, B, C`: stored per `A`, contiguously, so a pop reads one block of memory.
-#[derive(Debug, Clone, Copy)]
-struct Link {
-    /// `C`, the vertex to update.
-    target: u32,
-    /// `B`, the triangle's third vertex.
-    other: u32,
-    /// The frame with `A` the popped vertex and `B` the other.
-    k: Corner,
 }
 
 /// A fast-marching geodesic distance solver with the mesh's adjacency precomputed.
@@ -91,8 +90,13 @@ struct Link {
 pub struct GeodesicSolver {
     num_vertices: usize,
     longest_edge: f64,
-    link_offsets: Vec<u32>,
-    links: Vec<Link>,
+    /// `rank[v]` is the internal index of mesh vertex `v`: vertices are renumbered in
+    /// breadth-first order so that the front's neighbours, and their records, lie close in
+    /// memory. Everything below is in internal numbering.
+    rank: Vec<u32>,
+    /// The corners of vertex `v` are `corners[corner_offsets[v]..corner_offsets[v + 1]]`.
+    corner_offsets: Vec<u32>,
+    corners: Vec<Corner>,
 }
 
 /// A binary min-heap of vertices keyed by tentative distance, with decrease-key: each vertex is
@@ -192,6 +196,8 @@ impl IndexedHeap {
 struct Workspace {
     dist: Vec<f64>,
     alive: Vec<bool>,
+    /// Targets already counted as reached (a reopened target is not counted twice).
+    seen: Vec<bool>,
     heap: IndexedHeap,
 }
 
@@ -202,46 +208,57 @@ impl GeodesicSolver {
         let mut offsets = vec![0u32; nv + 1];
         for t in &mesh.triangles {
             for &v in t {
-                offsets[v as usize + 1] += 2;
+                offsets[v as usize + 1] += 1;
             }
         }
         for v in 0..nv {
             offsets[v + 1] += offsets[v];
         }
         let mut fill = offsets.clone();
-        let placeholder = Link {
-            target: 0,
-            other: 0,
-            k: Corner::new([0.0; 3], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]),
-        };
-        let mut links = vec![placeholder; 6 * mesh.num_faces()];
+        let mut corners = Vec::with_capacity(3 * mesh.num_faces());
+        // Placeholder records, all overwritten below.
+        corners.resize(
+            3 * mesh.num_faces(),
+            Corner::new(0, 0, [0.0; 3], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]),
+        );
         let mut longest_edge: f64 = 0.0;
+        let p = |v: u32| mesh.positions[v as usize];
         for t in &mesh.triangles {
             for i in 0..3 {
-                let a = t[i];
-                for (c, b) in [
-                    (t[(i + 1) % 3], t[(i + 2) % 3]),
-                    (t[(i + 2) % 3], t[(i + 1) % 3]),
-                ] {
-                    let p = |v: u32| mesh.positions[v as usize];
-                    let k = Corner::new(p(a), p(b), p(c));
-                    if k.la.is_finite() {
-                        longest_edge = longest_edge.max(k.la);
+                let (a, b, c) = (t[i], t[(i + 1) % 3], t[(i + 2) % 3]);
+                let k = Corner::new(b, c, p(a), p(b), p(c));
+                for l in [k.lab, k.lac] {
+                    if l.is_finite() {
+                        longest_edge = longest_edge.max(l);
                     }
-                    links[fill[a as usize] as usize] = Link {
-                        target: c,
-                        other: b,
-                        k,
-                    };
-                    fill[a as usize] += 1;
                 }
+                corners[fill[a as usize] as usize] = k;
+                fill[a as usize] += 1;
             }
+        }
+        let order = breadth_first_order(&offsets, &corners);
+        let mut rank = vec![0u32; nv];
+        for (i, &v) in order.iter().enumerate() {
+            rank[v as usize] = i as u32;
+        }
+        let mut new_offsets = Vec::with_capacity(nv + 1);
+        new_offsets.push(0u32);
+        let mut new_corners = Vec::with_capacity(corners.len());
+        for &v in &order {
+            let (s, e) = (offsets[v as usize] as usize, offsets[v as usize + 1] as usize);
+            new_corners.extend(corners[s..e].iter().map(|k| Corner {
+                b: rank[k.b as usize],
+                c: rank[k.c as usize],
+                ..*k
+            }));
+            new_offsets.push(new_corners.len() as u32);
         }
         GeodesicSolver {
             num_vertices: nv,
             longest_edge,
-            link_offsets: offsets,
-            links,
+            rank,
+            corner_offsets: new_offsets,
+            corners: new_corners,
         }
     }
 
@@ -257,8 +274,9 @@ impl GeodesicSolver {
     /// If a source index is out of range (a caller's bug, like slice indexing).
     pub fn distances_from(&self, sources: &[u32]) -> Vec<f64> {
         let mut ws = Workspace::default();
-        self.solve(sources, None, &mut ws);
-        ws.dist
+        let internal: Vec<u32> = sources.iter().map(|&s| self.rank[s as usize]).collect();
+        self.solve(&internal, None, &mut ws);
+        self.rank.iter().map(|&r| ws.dist[r as usize]).collect()
     }
 
     /// The symmetrised geodesic distance matrix between `points`, `points.len()^2` row-major:
@@ -270,13 +288,15 @@ impl GeodesicSolver {
     pub fn matrix(&self, points: &[u32]) -> Vec<f64> {
         let m = points.len();
         let mut is_target = vec![false; self.num_vertices];
-        for &p in points {
+        let points: Vec<u32> = points.iter().map(|&p| self.rank[p as usize]).collect();
+        for &p in &points {
             is_target[p as usize] = true;
         }
+        let num_targets = is_target.iter().filter(|&&x| x).count();
         let rows: Vec<Vec<f64>> = points
             .par_iter()
             .map_init(Workspace::default, |ws, &p| {
-                self.solve(&[p], Some(&is_target), ws);
+                self.solve(&[p], Some((&is_target, num_targets)), ws);
                 points.iter().map(|&q| ws.dist[q as usize]).collect()
             })
             .collect();
@@ -289,24 +309,28 @@ impl GeodesicSolver {
         out
     }
 
-    /// Fast marching from `sources`; with `targets`, stops once every target vertex is final
-    /// (the other distances are then only upper bounds).
-    fn solve(&self, sources: &[u32], targets: Option<&[bool]>, ws: &mut Workspace) {
+    /// Fast marching from `sources`; with `targets` (a mask and its number of set entries),
+    /// stops once every target vertex is final (the other distances are then only upper bounds).
+    fn solve(&self, sources: &[u32], targets: Option<(&[bool], usize)>, ws: &mut Workspace) {
         let n = self.num_vertices;
         ws.dist.clear();
         ws.dist.resize(n, f64::INFINITY);
         ws.alive.clear();
         ws.alive.resize(n, false);
         ws.heap.reset(n);
-        let mut remaining = targets.map_or(usize::MAX, |t| t.iter().filter(|&&x| x).count());
-        let mut seen_target = vec![false; if targets.is_some() { n } else { 0 }];
+        let mut remaining = targets.map_or(usize::MAX, |t| t.1);
+        if targets.is_some() {
+            ws.seen.clear();
+            ws.seen.resize(n, false);
+        }
         let mut farthest_target: f64 = 0.0;
         for &s in sources {
             ws.dist[s as usize] = 0.0;
             ws.heap.push_or_decrease(s, 0.0);
         }
-        let (dist, alive) = (&mut ws.dist, &mut ws.alive);
-        while let Some((d, v)) = ws.heap.pop() {
+        let (dist, alive, seen) = (&mut ws.dist, &mut ws.alive, &mut ws.seen);
+        let heap = &mut ws.heap;
+        while let Some((d, v)) = heap.pop() {
             let vi = v as usize;
             // Every target has been reached and nothing left can improve one: values only
             // decrease, and an update is at least `min(T_A, T_B) - |AC|` (triangle inequality).
@@ -314,44 +338,84 @@ impl GeodesicSolver {
                 break;
             }
             alive[vi] = true;
-            if let Some(t) = targets {
+            if let Some((t, _)) = targets {
                 if t[vi] {
-                    if !seen_target[vi] {
-                        seen_target[vi] = true;
+                    if !seen[vi] {
+                        seen[vi] = true;
                         remaining -= 1;
                     }
                     farthest_target = farthest_target.max(d);
                 }
             }
             let (s, e) = (
-                self.link_offsets[vi] as usize,
-                self.link_offsets[vi + 1] as usize,
+                self.corner_offsets[vi] as usize,
+                self.corner_offsets[vi + 1] as usize,
             );
-            for link in &self.links[s..e] {
-                let tc = link.target as usize;
+            for k in &self.corners[s..e] {
+                let (b, c) = (k.b as usize, k.c as usize);
                 // Only an obtuse corner can be improved after it is final: elsewhere the
                 // update from two later-final vertices is no shorter.
-                if alive[tc] && !link.k.obtuse() {
-                    continue;
+                if !alive[c] || k.lac * k.lac + k.lbc * k.lbc < k.lab * k.lab {
+                    let db = if alive[b] { dist[b] } else { f64::INFINITY };
+                    let (cx, cy) = (k.lac * k.cos_a, k.lac * k.sin_a);
+                    let cand = update(d, db, k.lab, k.inv_2ab, cx, cy, k.lac, k.lbc);
+                    relax(heap, dist, alive, c, cand);
                 }
-                let b = link.other as usize;
-                let db = if alive[b] { dist[b] } else { f64::INFINITY };
-                let cand = update(&link.k, d, db);
-                // A final vertex is reopened when a triangle whose corners became final
-                // after it gives a clearly shorter path (obtuse triangles), so the result is
-                // the fixed point of the updates rather than an early edge path.
-                let better = if alive[tc] {
-                    cand < dist[tc] * (1.0 - REOPEN_TOLERANCE)
-                } else {
-                    cand < dist[tc]
-                };
-                if better {
-                    dist[tc] = cand;
-                    alive[tc] = false;
-                    ws.heap.push_or_decrease(tc as u32, cand);
+                if !alive[b] || k.lab * k.lab + k.lbc * k.lbc < k.lac * k.lac {
+                    let dc = if alive[c] { dist[c] } else { f64::INFINITY };
+                    let (cx, cy) = (k.lab * k.cos_a, k.lab * k.sin_a);
+                    let cand = update(d, dc, k.lac, k.inv_2ac, cx, cy, k.lab, k.lbc);
+                    relax(heap, dist, alive, b, cand);
                 }
             }
         }
+    }
+}
+
+/// The vertices in breadth-first order over the corner records (`offsets`, `corners` as in
+/// [`GeodesicSolver`]), one component after another: a cheap bandwidth-reducing order
+/// (Cuthill-McKee without the degree sort).
+fn breadth_first_order(offsets: &[u32], corners: &[Corner]) -> Vec<u32> {
+    let nv = offsets.len() - 1;
+    let mut seen = vec![false; nv];
+    let mut order = Vec::with_capacity(nv);
+    for root in 0..nv {
+        if seen[root] {
+            continue;
+        }
+        seen[root] = true;
+        let mut head = order.len();
+        order.push(root as u32);
+        while head < order.len() {
+            let v = order[head] as usize;
+            head += 1;
+            for k in &corners[offsets[v] as usize..offsets[v + 1] as usize] {
+                for w in [k.b, k.c] {
+                    if !seen[w as usize] {
+                        seen[w as usize] = true;
+                        order.push(w);
+                    }
+                }
+            }
+        }
+    }
+    order
+}
+
+/// Lowers `v` to `cand` if that is better. A final vertex is reopened when a triangle whose
+/// corners became final after it gives a clearly shorter path (obtuse triangles), so the
+/// result is the fixed point of the updates rather than an early edge path.
+#[inline]
+fn relax(heap: &mut IndexedHeap, dist: &mut [f64], alive: &mut [bool], v: usize, cand: f64) {
+    let better = if alive[v] {
+        cand < dist[v] * (1.0 - REOPEN_TOLERANCE)
+    } else {
+        cand < dist[v]
+    };
+    if better {
+        dist[v] = cand;
+        alive[v] = false;
+        heap.push_or_decrease(v as u32, cand);
     }
 }
 
@@ -359,17 +423,20 @@ impl GeodesicSolver {
 /// enough that round-off cannot cycle.
 const REOPEN_TOLERANCE: f64 = 1e-9;
 
-/// The candidate distance of corner `C` from final distances `da`, `db` at `A`, `B` (infinite
-/// when not final): the distance to the virtual point source consistent with `da` and `db`
-/// when the straight path from it to `C` crosses the edge `AB`, else the better edge path.
+/// The candidate distance of `C` from final distances `da`, `db` at `A`, `B` (infinite when
+/// not final), in the frame `A = (0, 0)`, `B = (c, 0)`, `C = (cx, cy)` with `|AC| = la`,
+/// `|BC| = lb` and `inv_2c = 1 / (2 c)` (NaN for a thin triangle): the distance to the virtual
+/// point source consistent with `da` and `db` when the straight path from it to `C` crosses
+/// the edge `AB`, else the better edge path.
+#[allow(clippy::too_many_arguments)] // the fields of a `Corner` seen from one side
 #[inline]
-fn update(k: &Corner, da: f64, db: f64) -> f64 {
-    let edge = (da + k.la).min(db + k.lb);
-    if !(da.is_finite() && db.is_finite()) || k.c.is_nan() {
+fn update(da: f64, db: f64, c: f64, inv_2c: f64, cx: f64, cy: f64, la: f64, lb: f64) -> f64 {
+    let edge = (da + la).min(db + lb);
+    if !db.is_finite() || inv_2c.is_nan() {
         return edge;
     }
     // The source S is where the circles |SA| = da and |SB| = db meet, on the far side of AB.
-    let sx = ((da - db) * (da + db) + k.c * k.c) * k.inv_2c;
+    let sx = ((da - db) * (da + db) + c * c) * inv_2c;
     let h2 = (da - sx) * (da + sx);
     if h2.is_nan() || h2 < 0.0 {
         return edge; // the circles miss: the values are not those of one point source
@@ -377,12 +444,12 @@ fn update(k: &Corner, da: f64, db: f64) -> f64 {
     let sy = -h2.sqrt();
     // The segment S -> C crosses the line of AB at x0 = sx + (cx - sx) (-sy) / (cy - sy); it
     // must lie on the edge. Multiplied out by cy - sy > 0 to avoid the division.
-    let den = k.cy - sy;
-    let num = sx * den - (k.cx - sx) * sy;
-    if num.is_nan() || num < 0.0 || num > k.c * den {
+    let den = cy - sy;
+    let num = sx * den - (cx - sx) * sy;
+    if num.is_nan() || num < 0.0 || num > c * den {
         return edge;
     }
-    let t = ((k.cx - sx).powi(2) + (k.cy - sy).powi(2)).sqrt();
+    let t = ((cx - sx).powi(2) + (cy - sy).powi(2)).sqrt();
     t.min(edge)
 }
 

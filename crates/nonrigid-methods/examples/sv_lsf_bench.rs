@@ -4,7 +4,7 @@
 //!
 //! ```text
 //! cargo run --release -p nonrigid-methods --example sv_lsf_bench -- \
-//!     [classes] [per_class] [vertices] [all|centre|both] [paper|mid|small]
+//!     [classes] [per_class] [vertices] [all|centre|both] [paper|mid|small] [max_pairs]
 //! ```
 //!
 //! With `time` as the fourth argument it instead times the per-shape LSF stages of the paper's
@@ -16,10 +16,10 @@
 //!     2 3 10000 time
 //! ```
 
-use nonrigid_eval::{evaluate, DistMatrix};
-use nonrigid_mesh::cache::DiskCache;
 use nonrigid_encode::pca::Pca;
 use nonrigid_encode::Features;
+use nonrigid_eval::{evaluate, DistMatrix};
+use nonrigid_mesh::cache::DiskCache;
 use nonrigid_methods::sv_lsf::{
     oriented_points, shape_seed, LsfExtractor, LsfParams, PairRule, SparseProjector, SvLsf,
     SvLsfParams, RUN_KPCA, RUN_SV,
@@ -86,6 +86,9 @@ fn main() {
             },
         };
         params.lsf.pair_rule = rule;
+        if let Some(m) = args.get(5) {
+            params.lsf.max_pairs = m.parse().expect("max_pairs");
+        }
         let fam = SvLsf { params };
         let cache = DiskCache::disabled();
         let progress = Timer::default();
@@ -147,7 +150,8 @@ fn time_lsf(set: &ShapeSet) {
         {
             use kiddo::{immutable::float::kdtree::ImmutableKdTree, SquaredEuclidean};
             use rand::Rng;
-            let tree: ImmutableKdTree<f64, u32, 3, 32> = ImmutableKdTree::new_from_slice(&pts.points);
+            let tree: ImmutableKdTree<f64, u32, 3, 32> =
+                ImmutableKdTree::new_from_slice(&pts.points);
             let radii = nonrigid_methods::sv_lsf::lsf::soi_radii(pts.points.len(), &p, seed);
             let t = Cpu::now();
             let mut tot = 0usize;
@@ -182,12 +186,21 @@ fn time_lsf(set: &ShapeSet) {
             println!("  fill 20M u32 {tf:.4}s");
             let t = Cpu::now();
             let mut rng = ChaCha8Rng::seed_from_u64(seed);
-            let idx: Vec<(usize, usize)> = (0..7_000_000).map(|_| (rng.random_range(0..5000), rng.random_range(0..5000))).collect();
+            let idx: Vec<(usize, usize)> = (0..7_000_000)
+                .map(|_| (rng.random_range(0..5000), rng.random_range(0..5000)))
+                .collect();
             let t0 = t.elapsed().as_secs_f64();
             let t = Cpu::now();
             let mut h = 0usize;
             for &(a, b) in &idx {
-                h += nonrigid_methods::sv_lsf::lsf::pair_bin(pts.points[a], pts.normals[a], pts.points[b], pts.normals[b], 0.3).unwrap_or(0);
+                h += nonrigid_methods::sv_lsf::lsf::pair_bin(
+                    pts.points[a],
+                    pts.normals[a],
+                    pts.points[b],
+                    pts.normals[b],
+                    0.3,
+                )
+                .unwrap_or(0);
             }
             let tb = t.elapsed().as_secs_f64();
             println!("  query+sort {tq:.4}s (mean {} members), rng {tr:.4}s, idx gen {t0:.4}s, 7M pair_bin {tb:.4}s [{s} {h}]", tot / pts.points.len());

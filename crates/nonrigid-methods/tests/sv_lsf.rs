@@ -358,3 +358,52 @@ fn fast_bin_matches_the_quantised_features() {
     }
     assert_eq!(seen.len(), 5, "every alpha bin is exercised");
 }
+
+#[test]
+fn batched_bins_equal_the_scalar_bin_pair_by_pair() {
+    use nonrigid_methods::sv_lsf::lsf::{pair_bins, DEGENERATE};
+    use rand::{Rng, SeedableRng};
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+    let unit = |rng: &mut rand_chacha::ChaCha8Rng| {
+        let v: [f64; 3] = std::array::from_fn(|_| rng.random_range(-1.0..1.0));
+        let n = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
+        v.map(|x| x / n)
+    };
+    let mut pts: Vec<[f64; 3]> = (0..300).map(|_| unit(&mut rng).map(|x| x * 0.3)).collect();
+    let mut nrm: Vec<[f64; 3]> = (0..300).map(|_| unit(&mut rng)).collect();
+    // Points on a grid with axis normals put features exactly on bin edges; a duplicate point
+    // and a pair along its normal are degenerate.
+    for i in 0..5 {
+        pts.push([0.06 * i as f64, 0.0, 0.0]);
+        nrm.push([0.0, 0.0, 1.0]);
+    }
+    pts.push(pts[0]);
+    nrm.push(nrm[0]);
+    pts.push([pts[1][0], pts[1][1], pts[1][2] + 0.1]);
+    nrm.push(nrm[1]);
+    let n = pts.len() as u32;
+    let (mut a, mut b) = (Vec::new(), Vec::new());
+    for i in 0..n {
+        for j in 0..n {
+            if (i * 7 + j) % 5 == 0 || i >= 300 && j >= 300 {
+                a.push(i);
+                b.push(j);
+            }
+        }
+    }
+    a.push(0);
+    b.push(306);
+    let codes = pair_bins(&pts, &nrm, &a, &b, 0.3);
+    assert_eq!(codes.len(), a.len());
+    let mut degenerate = 0;
+    for ((&i, &j), &code) in a.iter().zip(&b).zip(&codes) {
+        let (i, j) = (i as usize, j as usize);
+        let want = pair_bin(pts[i], nrm[i], pts[j], nrm[j], 0.3).map_or(DEGENERATE, |c| c as u16);
+        assert_eq!(code, want, "pair {i} {j}");
+        degenerate += (code == DEGENERATE) as usize;
+    }
+    assert!(
+        degenerate > n as usize,
+        "self pairs and the planted ones are degenerate"
+    );
+}

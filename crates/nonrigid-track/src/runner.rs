@@ -53,6 +53,8 @@ pub struct TrackOptions {
     pub quiet: bool,
     /// Leave unusable meshes out instead of stopping.
     pub skip_bad: bool,
+    /// Warn (instead of failing) about meshes the `.cla` does not list.
+    pub allow_unlisted: bool,
     /// The per-mesh cache folder (`None`: `OUT/cache`).
     pub cache: Option<PathBuf>,
     /// Seed of every random step.
@@ -71,6 +73,7 @@ impl Default for TrackOptions {
             jobs: None,
             quiet: false,
             skip_bad: false,
+            allow_unlisted: false,
             cache: None,
             seed: 0,
             reference: None,
@@ -343,7 +346,7 @@ fn run_track_in_pool(opts: &TrackOptions, threads: usize) -> Result<TrackSummary
             d
         }
     };
-    let (mut ds, mut warnings) = Dataset::load(&db, false)?;
+    let (mut ds, mut warnings) = Dataset::load(&db, opts.allow_unlisted)?;
     let (shapes, skipped, mesh_warnings) = load_validated(&mut ds, opts.skip_bad, &progress)?;
     warnings.extend(mesh_warnings);
     if shapes.is_empty() {

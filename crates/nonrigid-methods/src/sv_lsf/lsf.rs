@@ -145,8 +145,16 @@ pub fn pair_bin(p1: V3, n1: V3, p2: V3, n2: V3, d_max: f64) -> Option<usize> {
     // swap is a bit-mask select (the sign of the pair is unpredictable, so a branch misses
     // half the time).
     let keep = mask(a1.abs() <= a2.abs());
-    let ns = [select(keep, n1[0], n2[0]), select(keep, n1[1], n2[1]), select(keep, n1[2], n2[2])];
-    let nt = [select(keep, n2[0], n1[0]), select(keep, n2[1], n1[1]), select(keep, n2[2], n1[2])];
+    let ns = [
+        select(keep, n1[0], n2[0]),
+        select(keep, n1[1], n2[1]),
+        select(keep, n1[2], n2[2]),
+    ];
+    let nt = [
+        select(keep, n2[0], n1[0]),
+        select(keep, n2[1], n1[1]),
+        select(keep, n2[2], n1[2]),
+    ];
     let d = [
         select(keep, d[0], -d[0]),
         select(keep, d[1], -d[1]),
@@ -199,6 +207,206 @@ fn quantise(t: f64) -> usize {
     ((t * BINS as f64) as i64).clamp(0, BINS as i64 - 1) as usize
 }
 
+/// Bin code of a degenerate pair in [`pair_bins`] (one past the last bin).
+pub const DEGENERATE: u16 = LSF_DIM as u16;
+
+/// Oriented points as six coordinate arrays, for the vector kernel's gathers.
+#[derive(Debug, Default, Clone)]
+struct Soa {
+    c: [Vec<f64>; 6],
+}
+
+impl Soa {
+    fn clear(&mut self) {
+        self.c.iter_mut().for_each(Vec::clear);
+    }
+
+    #[inline]
+    fn push(&mut self, p: V3, n: V3) {
+        for k in 0..3 {
+            self.c[k].push(p[k]);
+            self.c[k + 3].push(n[k]);
+        }
+    }
+
+    #[inline]
+    fn get(&self, i: usize) -> (V3, V3) {
+        let c = &self.c;
+        ([c[0][i], c[1][i], c[2][i]], [c[3][i], c[4][i], c[5][i]])
+    }
+}
+
+/// The bins of the pairs (`a[k]`, `b[k]`) of a point set, as [`pair_bin`] gives them
+/// ([`DEGENERATE`] where it gives `None`). With AVX2 four pairs go at a time through the same
+/// IEEE operations in the same order (no fused multiply-add), so the codes are bit-identical.
+pub fn pair_bins(points: &[V3], normals: &[V3], a: &[u32], b: &[u32], d_max: f64) -> Vec<u16> {
+    let mut soa = Soa::default();
+    for (&p, &n) in points.iter().zip(normals) {
+        soa.push(p, n);
+    }
+    let mut out = Vec::new();
+    bins_soa(&soa, a, b, d_max, has_avx2(), &mut out);
+    out
+}
+
+fn has_avx2() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        std::arch::is_x86_feature_detected!("avx2")
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        false
+    }
+}
+
+/// The pair codes into `out` (cleared first); indices must lie below the point count.
+fn bins_soa(s: &Soa, a: &[u32], b: &[u32], d_max: f64, avx2: bool, out: &mut Vec<u16>) {
+    let n = a.len().min(b.len());
+    let len = s.c[0].len();
+    assert!(
+        a[..n].iter().chain(&b[..n]).all(|&i| (i as usize) < len),
+        "pair index out of range"
+    );
+    out.clear();
+    out.resize(n, DEGENERATE);
+    let mut done = 0;
+    #[cfg(target_arch = "x86_64")]
+    if avx2 {
+        // SAFETY: AVX2 is present and every index was checked against the arrays above.
+        done = unsafe { bins_avx2(s, &a[..n], &b[..n], d_max, out) };
+    }
+    let _ = avx2;
+    for k in done..n {
+        let (p1, n1) = s.get(a[k] as usize);
+        let (p2, n2) = s.get(b[k] as usize);
+        out[k] = pair_bin(p1, n1, p2, n2, d_max).map_or(DEGENERATE, |c| c as u16);
+    }
+}
+
+/// [`pair_bin`] on four pairs at a time; returns how many pairs it did (a multiple of 4).
+///
+/// # Safety
+/// AVX2 must be available and every index of `a` and `b` below the length of `s`'s arrays.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn bins_avx2(s: &Soa, a: &[u32], b: &[u32], d_max: f64, out: &mut [u16]) -> usize {
+    use std::arch::x86_64::*;
+    let n4 = a.len() / 4 * 4;
+    let set = |x: f64| _mm256_set1_pd(x);
+    let (zero, one, half, five) = (set(0.0), set(1.0), set(0.5), set(BINS as f64));
+    let (eps, neg) = (set(1e-24), set(-0.0));
+    let c1sq = set(ALPHA_COS[0] * ALPHA_COS[0]);
+    let c3sq = set(ALPHA_COS[1] * ALPHA_COS[1]);
+    let (levels, bad_code) = (
+        [set(1.0), set(2.0), set(3.0), set(4.0)],
+        set(DEGENERATE as f64),
+    );
+    let dmax = set(d_max);
+    let add = |x, y| _mm256_add_pd(x, y);
+    let subv = |x, y| _mm256_sub_pd(x, y);
+    let mul = |x, y| _mm256_mul_pd(x, y);
+    let dot3 = |x: [__m256d; 3], y: [__m256d; 3]| {
+        add(add(mul(x[0], y[0]), mul(x[1], y[1])), mul(x[2], y[2]))
+    };
+    let cross3 = |x: [__m256d; 3], y: [__m256d; 3]| {
+        [
+            subv(mul(x[1], y[2]), mul(x[2], y[1])),
+            subv(mul(x[2], y[0]), mul(x[0], y[2])),
+            subv(mul(x[0], y[1]), mul(x[1], y[0])),
+        ]
+    };
+    // (t >= 1) + (t >= 2) + (t >= 3) + (t >= 4): floor(t) clamped to 0..=4, NaN to 0.
+    let quant = |t: __m256d| {
+        let mut q = zero;
+        for l in levels {
+            q = add(q, _mm256_and_pd(_mm256_cmp_pd::<_CMP_GE_OQ>(t, l), one));
+        }
+        q
+    };
+    let mut k = 0;
+    while k < n4 {
+        let ia = _mm_loadu_si128(a.as_ptr().add(k) as *const __m128i);
+        let ib = _mm_loadu_si128(b.as_ptr().add(k) as *const __m128i);
+        let g = |c: usize, i: __m128i| _mm256_i32gather_pd::<8>(s.c[c].as_ptr(), i);
+        let p1 = [g(0, ia), g(1, ia), g(2, ia)];
+        let n1 = [g(3, ia), g(4, ia), g(5, ia)];
+        let p2 = [g(0, ib), g(1, ib), g(2, ib)];
+        let n2 = [g(3, ib), g(4, ib), g(5, ib)];
+        let d = [subv(p2[0], p1[0]), subv(p2[1], p1[1]), subv(p2[2], p1[2])];
+        let dist2 = dot3(d, d);
+        let a1 = dot3(n1, d);
+        let a2 = dot3(n2, d);
+        let keep =
+            _mm256_cmp_pd::<_CMP_LE_OQ>(_mm256_andnot_pd(neg, a1), _mm256_andnot_pd(neg, a2));
+        // blendv(x, y, m) takes y where m is set.
+        let sel = |m, y, x| _mm256_blendv_pd(x, y, m);
+        let ns = [
+            sel(keep, n1[0], n2[0]),
+            sel(keep, n1[1], n2[1]),
+            sel(keep, n1[2], n2[2]),
+        ];
+        let nt = [
+            sel(keep, n2[0], n1[0]),
+            sel(keep, n2[1], n1[1]),
+            sel(keep, n2[2], n1[2]),
+        ];
+        let flip = |x| _mm256_xor_pd(x, neg);
+        let d = [
+            sel(keep, d[0], flip(d[0])),
+            sel(keep, d[1], flip(d[1])),
+            sel(keep, d[2], flip(d[2])),
+        ];
+        let v = cross3(d, ns);
+        let vv = dot3(v, v);
+        let bad = _mm256_or_pd(
+            _mm256_cmp_pd::<_CMP_LE_OQ>(dist2, eps),
+            _mm256_cmp_pd::<_CMP_LE_OQ>(vv, mul(eps, dist2)),
+        );
+        let dist = _mm256_sqrt_pd(dist2);
+        let inv_v = _mm256_div_pd(one, _mm256_sqrt_pd(vv));
+        let beta = mul(dot3(v, nt), inv_v);
+        let gamma = _mm256_div_pd(sel(keep, a1, flip(a2)), dist);
+        let x = dot3(n1, n2);
+        let y = mul(dot3(cross3(ns, v), nt), inv_v);
+        let xx = mul(x, x);
+        let r2 = add(xx, mul(y, y));
+        let tier0 = _mm256_or_pd(
+            _mm256_cmp_pd::<_CMP_LE_OQ>(r2, eps),
+            _mm256_and_pd(
+                _mm256_cmp_pd::<_CMP_GT_OQ>(x, zero),
+                _mm256_cmp_pd::<_CMP_GT_OQ>(xx, mul(c1sq, r2)),
+            ),
+        );
+        let tier1 = _mm256_or_pd(
+            _mm256_cmp_pd::<_CMP_GE_OQ>(x, zero),
+            _mm256_cmp_pd::<_CMP_LT_OQ>(xx, mul(c3sq, r2)),
+        );
+        let ypos = _mm256_cmp_pd::<_CMP_GE_OQ>(y, zero);
+        let outer = sel(ypos, set(4.0), zero);
+        let inner = sel(ypos, set(3.0), one);
+        let ia_f = sel(tier0, set(2.0), sel(tier1, inner, outer));
+        let ib_f = quant(mul(mul(add(beta, one), half), five));
+        let ig_f = quant(mul(mul(add(gamma, one), half), five));
+        let id_f = quant(mul(_mm256_div_pd(dist, dmax), five));
+        let code = add(
+            mul(add(mul(add(mul(ia_f, five), ib_f), five), ig_f), five),
+            id_f,
+        );
+        let code = sel(bad, bad_code, code);
+        let mut lanes = [0i32; 4];
+        _mm_storeu_si128(
+            lanes.as_mut_ptr() as *mut __m128i,
+            _mm256_cvttpd_epi32(code),
+        );
+        for (o, &l) in out[k..k + 4].iter_mut().zip(&lanes) {
+            *o = l as u16;
+        }
+        k += 4;
+    }
+    n4
+}
+
 /// cos(pi/5) and cos(3 pi/5): the alpha bin edges folded onto |alpha|.
 const ALPHA_COS: [f64; 2] = [0.809_016_994_374_947_5, -0.309_016_994_374_947_4];
 
@@ -241,9 +449,11 @@ pub fn soi_radii(n: usize, params: &LsfParams, seed: u64) -> Vec<f64> {
 #[derive(Debug, Default, Clone)]
 pub struct Scratch {
     members: Vec<u32>,
-    pts: Vec<V3>,
-    nrm: Vec<V3>,
+    soa: Soa,
     rand: Vec<u32>,
+    ia: Vec<u32>,
+    ib: Vec<u32>,
+    codes: Vec<u16>,
 }
 
 /// Uniform integers drawn exactly as `rng.random_range(0..n)` with `n` < 2^32 (rand 0.9's
@@ -298,6 +508,7 @@ pub struct LsfExtractor<'a> {
     radii: Vec<f64>,
     params: LsfParams,
     seed: u64,
+    avx2: bool,
 }
 
 impl<'a> LsfExtractor<'a> {
@@ -309,6 +520,7 @@ impl<'a> LsfExtractor<'a> {
             radii: soi_radii(pts.points.len(), params, seed),
             params: params.clone(),
             seed,
+            avx2: has_avx2(),
         }
     }
 
@@ -380,21 +592,14 @@ impl<'a> LsfExtractor<'a> {
         let members = &scratch.members;
         // The SOI's points gathered in member order: the sampled pairs then read a few KB
         // instead of jumping over the whole shape's arrays.
-        scratch.pts.clear();
-        scratch.nrm.clear();
+        scratch.soa.clear();
         for &j in members {
-            scratch.pts.push(self.pts.points[j as usize]);
-            scratch.nrm.push(self.pts.normals[j as usize]);
+            scratch
+                .soa
+                .push(self.pts.points[j as usize], self.pts.normals[j as usize]);
         }
-        let (pts, nrm) = (&scratch.pts, &scratch.nrm);
-        let mut counts = [0u32; LSF_DIM];
-        let mut total = 0u32;
-        let mut add = |a: usize, b: usize, d_max: f64| {
-            if let Some(k) = pair_bin(pts[a], nrm[a], pts[b], nrm[b], d_max) {
-                counts[k] += 1;
-                total += 1;
-            }
-        };
+        // One past the last bin counts the degenerate pairs.
+        let mut counts = [0u32; LSF_DIM + 1];
         // One stream per SOI: the sampled pairs do not depend on the order SOIs are computed.
         let mut rng = ChaCha8Rng::seed_from_u64(self.seed);
         rng.set_stream(c as u64 + 1);
@@ -404,10 +609,14 @@ impl<'a> LsfExtractor<'a> {
             PairRule::AllPairs => {
                 let d_max = 2.0 * r;
                 let n_pairs = m * m.saturating_sub(1) / 2;
+                let (ia, ib) = (&mut scratch.ia, &mut scratch.ib);
+                ia.clear();
+                ib.clear();
                 if n_pairs <= cap {
-                    for a in 0..m {
-                        for b in a + 1..m {
-                            add(a, b, d_max);
+                    for a in 0..m as u32 {
+                        for b in a + 1..m as u32 {
+                            ia.push(a);
+                            ib.push(b);
                         }
                     }
                 } else {
@@ -419,8 +628,13 @@ impl<'a> LsfExtractor<'a> {
                         if b >= a {
                             b += 1;
                         }
-                        add(a as usize, b as usize, d_max);
+                        ia.push(a);
+                        ib.push(b);
                     }
+                }
+                bins_soa(&scratch.soa, ia, ib, d_max, self.avx2, &mut scratch.codes);
+                for &k in &scratch.codes {
+                    counts[k as usize] += 1;
                 }
             }
             PairRule::CentreNeighbour => {
@@ -437,14 +651,15 @@ impl<'a> LsfExtractor<'a> {
                 let p = self.pts.points[c];
                 let n = self.pts.normals[c];
                 for &k in &others {
-                    if let Some(b) = pair_bin(p, n, pts[k], nrm[k], r) {
-                        counts[b] += 1;
-                        total += 1;
-                    }
+                    let (q, nq) = scratch.soa.get(k);
+                    counts[pair_bin(p, n, q, nq, r).unwrap_or(LSF_DIM)] += 1;
                 }
             }
         }
-        (counts, total)
+        let total = counts[..LSF_DIM].iter().sum();
+        let mut out = [0u32; LSF_DIM];
+        out.copy_from_slice(&counts[..LSF_DIM]);
+        (out, total)
     }
 
     /// The LSF of SOI `c`.
@@ -452,5 +667,29 @@ impl<'a> LsfExtractor<'a> {
         let mut v = vec![0.0; LSF_DIM];
         self.lsf_into(c, &mut v);
         v
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn buffered_draws_equal_random_range() {
+        // Large ranges make the biased first word (and so the extra word, and reads past the
+        // buffer) frequent.
+        for &n in &[1u32, 2, 7, 1000, 3_000_000_000, u32::MAX] {
+            let mut a = ChaCha8Rng::seed_from_u64(9);
+            let mut b = a.clone();
+            let mut buf = Vec::new();
+            let mut draw = Draws::new(&mut a, &mut buf, 50);
+            for k in 0..200 {
+                assert_eq!(
+                    draw.below(n) as usize,
+                    b.random_range(0..n as usize),
+                    "n {n} draw {k}"
+                );
+            }
+        }
     }
 }
