@@ -11,6 +11,10 @@
 //!   `|z|.|w| <= ||z|| ||w||` by Cauchy-Schwarz, so no second product) of the best is then
 //!   re-scored exactly in f64. Components further below carry relative posterior `< e^-40` and are
 //!   dropped, so posteriors are stored sparsely ([`Posteriors`]); in 64-D they are nearly hard.
+//! * During EM the E-step is pruned instead: each point is scored exactly only against the
+//!   components near its previous best one, with a rigorous bound (see
+//!   `Gmm::posteriors_with_refs`) proving the rest more than `LOG_MARGIN` below the best; the kept
+//!   posteriors equal those of the product path.
 //! * Convergence on the mean per-point log-likelihood.
 //!
 //! Determinism: fixed row blocks, block-ordered reductions, seeded k-means.
@@ -211,9 +215,12 @@ impl Gmm {
             centre,
         };
         g.m_step(x, &post, &floor);
+        // Reference component per point (the k-means label, then the previous E-step's best).
+        let mut refs = post.components;
         let mut prev = f64::NEG_INFINITY;
         for it in 0..=p.max_iter {
-            let post = g.posteriors_unchecked(x);
+            let (post, best) = g.posteriors_with_refs(x, &refs);
+            refs = best;
             let ll = post.log_density.iter().sum::<f64>() / n as f64;
             g.log_likelihood.push(ll);
             if it == p.max_iter || (it > 0 && ll - prev < p.tol) {
@@ -307,6 +314,169 @@ impl Gmm {
             wnorm,
             cabs,
         }
+    }
+
+    /// Posteriors of the training rows during EM, pruned around a reference component per row,
+    /// and each row's best component (the next iteration's reference).
+    ///
+    /// With `r = ||x - mu_a||` for the reference a and `L = ln N_a(x) + ln w_a` (a lower bound of
+    /// the best), every component j has `ln w_j N_j(x) <= C - ||x - mu_j||^2 / (2 V)` with `C`
+    /// the largest constant and `V` the largest variance, and `||x - mu_j|| >= ||mu_a - mu_j|| - r`;
+    /// so j lies more than `LOG_MARGIN` below the best unless
+    /// `||mu_a - mu_j|| <= r + sqrt(2 V (C - L + LOG_MARGIN))`. Those few come from a's sorted
+    /// neighbour list and are scored exactly in f64; a row whose radius runs past the list is
+    /// scored against every component. The kept posteriors are those of
+    /// [`Gmm::posteriors`]; the log-density differs only by dropped terms `< e^-40` each.
+    fn posteriors_with_refs(&self, x: &Features, refs: &[u32]) -> (Posteriors, Vec<u32>) {
+        const NB: usize = 48;
+        let pr = self.prepare();
+        let d = self.dim;
+        let k = self.k();
+        let n = x.rows();
+        let live: Vec<bool> = pr.c0.iter().map(|c| c.is_finite()).collect();
+        let cmax = pr
+            .c0
+            .iter()
+            .cloned()
+            .filter(|c| c.is_finite())
+            .fold(f64::NEG_INFINITY, f64::max);
+        let vmax = (0..k)
+            .filter(|&j| live[j])
+            .flat_map(|j| self.variance(j).iter().cloned())
+            .fold(0.0f64, f64::max);
+        // Sorted neighbour lists of the live means, and the distance beyond each list.
+        let nbs: Vec<(Vec<(f64, u32)>, f64)> = (0..k)
+            .into_par_iter()
+            .map(|a| {
+                let ma = self.mean(a);
+                let mut all: Vec<(f64, u32)> = (0..k)
+                    .filter(|&j| j != a && live[j])
+                    .map(|j| {
+                        let mj = self.mean(j);
+                        let e: f64 = (0..d).map(|t| (ma[t] - mj[t]).powi(2)).sum();
+                        (e.sqrt(), j as u32)
+                    })
+                    .collect();
+                let cmp = |p: &(f64, u32), q: &(f64, u32)| p.0.total_cmp(&q.0).then(p.1.cmp(&q.1));
+                let beyond = if all.len() > NB {
+                    all.select_nth_unstable_by(NB, cmp);
+                    let b = all[NB].0;
+                    all.truncate(NB);
+                    b
+                } else {
+                    f64::INFINITY
+                };
+                all.sort_unstable_by(cmp);
+                (all, beyond)
+            })
+            .collect();
+        let score = |xr: &[f32], j: usize| {
+            pr.c0[j] - 0.5 * weighted_sq_dist_f64(xr, self.mean(j), &pr.inv_var[j * d..(j + 1) * d])
+        };
+        type Block = (BlockPost, Vec<u32>);
+        let blocks: Vec<Block> = (0..n.div_ceil(BLOCK))
+            .into_par_iter()
+            .map(|b| {
+                with_avx2(
+                    #[inline(always)]
+                    || {
+                        let lo = b * BLOCK;
+                        let hi = (lo + BLOCK).min(n);
+                        let mut counts = Vec::with_capacity(hi - lo);
+                        let (mut comps, mut ws) = (Vec::new(), Vec::new());
+                        let mut ld = Vec::with_capacity(hi - lo);
+                        let mut best = Vec::with_capacity(hi - lo);
+                        let mut cand: Vec<(u32, f64)> = Vec::new();
+                        for (i, &a) in refs.iter().enumerate().take(hi).skip(lo) {
+                            let xr = x.row(i);
+                            let a = a as usize;
+                            cand.clear();
+                            let mut pruned = false;
+                            if a < k && live[a] {
+                                let la = score(xr, a);
+                                let ma = self.mean(a);
+                                let r2: f64 = xr
+                                    .iter()
+                                    .zip(ma)
+                                    .map(|(&v, &m)| (v as f64 - m).powi(2))
+                                    .sum();
+                                let r = r2.sqrt() * (1.0 + 1e-12);
+                                let gap = (cmax - la + LOG_MARGIN).max(0.0);
+                                let rad = (r + (2.0 * vmax * gap).sqrt()) * (1.0 + 1e-9);
+                                let (list, beyond) = &nbs[a];
+                                let mut next = *beyond;
+                                cand.push((a as u32, la));
+                                for &(dj, j) in list {
+                                    if dj > rad {
+                                        next = dj;
+                                        break;
+                                    }
+                                    cand.push((j, score(xr, j as usize)));
+                                }
+                                pruned = next > rad;
+                            }
+                            if !pruned {
+                                // Radius past the stored neighbours (or no usable reference).
+                                cand.clear();
+                                cand.extend(
+                                    (0..k)
+                                        .filter(|&j| live[j])
+                                        .map(|j| (j as u32, score(xr, j))),
+                                );
+                            }
+                            let (mut bj, mut mx) = (0u32, f64::NEG_INFINITY);
+                            for &(j, lp) in cand.iter() {
+                                if lp > mx || (lp == mx && j < bj) {
+                                    bj = j;
+                                    mx = lp;
+                                }
+                            }
+                            let mut sum = 0.0;
+                            let mut cnt = 0;
+                            let first = ws.len();
+                            // Kept components in increasing index order, as in the product path.
+                            cand.sort_unstable_by_key(|c| c.0);
+                            for &(j, lp) in cand.iter() {
+                                let e = (lp - mx).exp();
+                                sum += e;
+                                if lp >= mx - LOG_MARGIN {
+                                    comps.push(j);
+                                    ws.push(e);
+                                    cnt += 1;
+                                }
+                            }
+                            let inv = 1.0 / sum;
+                            ws[first..].iter_mut().for_each(|w| *w *= inv);
+                            counts.push(cnt);
+                            ld.push(mx + sum.ln());
+                            best.push(bj);
+                        }
+                        ((counts, comps, ws, ld), best)
+                    },
+                )
+            })
+            .collect();
+        let mut offsets = Vec::with_capacity(n + 1);
+        offsets.push(0);
+        let (mut components, mut weights) = (Vec::new(), Vec::new());
+        let mut log_density = Vec::with_capacity(n);
+        let mut best = Vec::with_capacity(n);
+        for ((counts, c, w, l), bb) in blocks {
+            for cnt in counts {
+                offsets.push(offsets.last().unwrap() + cnt);
+            }
+            components.extend(c);
+            weights.extend(w);
+            log_density.extend(l);
+            best.extend(bb);
+        }
+        let post = Posteriors {
+            offsets,
+            components,
+            weights,
+            log_density,
+        };
+        (post, best)
     }
 
     fn posteriors_unchecked(&self, x: &Features) -> Posteriors {
@@ -624,6 +794,57 @@ mod tests {
                 let want = (lp[k] - lse).exp();
                 assert!((dense[i * 3 + k] - want).abs() < 1e-12, "{i} {k}");
             }
+        }
+    }
+
+    #[test]
+    fn pruned_posteriors_match_product_path() {
+        // 70 components (more than the 48 stored neighbours) on a 3-D grid, some overlapping.
+        let k = 70;
+        let mut means = Vec::new();
+        let mut variances = Vec::new();
+        for j in 0..k {
+            means.extend([
+                (j % 5) as f64 * 1.5,
+                ((j / 5) % 7) as f64 * 2.0,
+                (j / 35) as f64,
+            ]);
+            variances.extend([0.2 + 0.01 * j as f64, 0.5, 0.3]);
+        }
+        let g = Gmm {
+            dim: 3,
+            weights: vec![1.0 / k as f64; k],
+            means,
+            variances,
+            log_likelihood: vec![],
+            centre: vec![3.0, 6.0, 0.5],
+        };
+        let x = g.sample(3000, 4);
+        let want = g.posteriors(&x).unwrap();
+        // Good references (the best component), poor ones (arbitrary), and out-of-range ones.
+        let good: Vec<u32> = (0..x.rows())
+            .map(|i| {
+                let (c, w) = want.row(i);
+                c[w.iter()
+                    .enumerate()
+                    .max_by(|a, b| a.1.total_cmp(b.1))
+                    .unwrap()
+                    .0]
+            })
+            .collect();
+        let poor: Vec<u32> = (0..x.rows() as u32).map(|i| (i * 7) % k as u32).collect();
+        let bad = vec![u32::MAX; x.rows()];
+        for refs in [good.clone(), poor, bad] {
+            let (got, best) = g.posteriors_with_refs(&x, &refs);
+            assert_eq!(got.offsets, want.offsets);
+            assert_eq!(got.components, want.components);
+            for (a, b) in got.weights.iter().zip(&want.weights) {
+                assert!((a - b).abs() < 1e-12, "{a} vs {b}");
+            }
+            for (a, b) in got.log_density.iter().zip(&want.log_density) {
+                assert!((a - b).abs() < 1e-12 * b.abs().max(1.0), "{a} vs {b}");
+            }
+            assert_eq!(best, good);
         }
     }
 

@@ -12,7 +12,8 @@
 //! cannot be closer to x than x's current centre a when `||c - a||^2 >= 4 D(x)` (Elkan 2003,
 //! lemma 1), so most points are skipped without being read. Lloyd iterations after the first skip
 //! the points whose Hamerly bounds (Hamerly 2010, "Making k-means even faster", Alg. 2) prove
-//! their centre unchanged; the result is bit-identical to a full assignment every iteration.
+//! their centre unchanged, and the rest are re-scanned against only the centres near their old
+//! one; the result is bit-identical to a full assignment every iteration.
 //! The scans after the product run in AVX2 code where the CPU has it (same bits either way).
 //!
 //! Determinism: rows are processed in fixed blocks, reductions run in block order, and every random
@@ -455,8 +456,16 @@ fn exact_dists(x: &Features, labels: &[u32], c: &Features) -> Vec<f64> {
     out
 }
 
+/// Neighbours kept per centre for the local re-scan of [`hamerly_step`].
+const NEIGHBOURS: usize = 48;
+
 /// Reassign after the centres moved from `old` to `c`, skipping points whose bounds prove their
 /// label unchanged (see [`lloyd_with_labels`]); updates `labels` and both bounds in place.
+///
+/// A point that fails the test is first re-scanned locally: a centre j can only beat the assigned
+/// centre a when `||c_a - c_j|| < 2 ||x - c_a||` (Elkan 2003, lemma 1), and with K centres spread
+/// over many clusters that leaves a handful, taken from a's sorted neighbour list. Only points
+/// whose radius runs past the stored list go through the blocked product of [`assign_rows`].
 fn hamerly_step(
     x: &Features,
     old: &Features,
@@ -480,54 +489,109 @@ fn hamerly_step(
             m2 = v;
         }
     }
-    // Half the distance to the nearest other centre, rounded down.
-    let half: Vec<f64> = (0..k)
+    // Per centre: half the distance to the nearest other centre (rounded down), the nearest
+    // `NEIGHBOURS` others sorted by (distance, index), and the next distance beyond the list.
+    type Nb = (f64, Vec<(f64, u32)>, f64);
+    let nbs: Vec<Nb> = (0..k)
         .into_par_iter()
         .map(|j| {
             with_avx2(
                 #[inline(always)]
                 || {
                     let cj = c.row(j);
-                    let m = (0..k)
+                    let mut all: Vec<(f64, u32)> = (0..k)
                         .filter(|&t| t != j)
-                        .map(|t| sq_dist_f64(cj, c.row(t)))
-                        .fold(f64::INFINITY, f64::min);
-                    0.5 * m.sqrt() * (1.0 - 1e-12)
+                        .map(|t| (sq_dist_f64(cj, c.row(t)).sqrt(), t as u32))
+                        .collect();
+                    let cmp =
+                        |a: &(f64, u32), b: &(f64, u32)| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1));
+                    let beyond = if all.len() > NEIGHBOURS {
+                        all.select_nth_unstable_by(NEIGHBOURS, cmp);
+                        let b = all[NEIGHBOURS].0;
+                        all.truncate(NEIGHBOURS);
+                        b
+                    } else {
+                        f64::INFINITY
+                    };
+                    all.sort_unstable_by(cmp);
+                    let half = all
+                        .first()
+                        .map_or(f64::INFINITY, |v| 0.5 * v.0 * (1.0 - 1e-12));
+                    (half, all, beyond)
                 },
             )
         })
         .collect();
-    // Skip test with a relative slack ~1e6 times f64 rounding (see `lloyd`).
+    // Skip test with a relative slack ~1e6 times f64 rounding (see `lloyd_with_labels`).
     let proven = |u: f64, z: f64| u + 1e-9 * (u + z.abs()) < z;
     let flagged: Vec<Vec<u32>> = labels
-        .par_chunks(BLOCK)
+        .par_chunks_mut(BLOCK)
         .zip(upper.par_chunks_mut(BLOCK))
         .zip(lower.par_chunks_mut(BLOCK))
         .enumerate()
         .map(|(b, ((lab, up), lo))| {
-            let mut f = Vec::new();
-            for (t, ((&a, u), l)) in lab.iter().zip(up.iter_mut()).zip(lo.iter_mut()).enumerate() {
-                let a = a as usize;
-                *u += mv[a];
-                *l -= if a == arg { m2 } else { m1 };
-                let z = half[a].max(*l);
-                if proven(*u, z) {
-                    continue;
-                }
-                let i = b * BLOCK + t;
-                *u = sq_dist_f64(x.row(i), c.row(a)).sqrt() * (1.0 + 1e-12);
-                if proven(*u, z) {
-                    continue;
-                }
-                f.push(i as u32);
-            }
-            f
+            with_avx2(
+                #[inline(always)]
+                || {
+                    let mut f = Vec::new();
+                    for (t, ((la, u), l)) in lab
+                        .iter_mut()
+                        .zip(up.iter_mut())
+                        .zip(lo.iter_mut())
+                        .enumerate()
+                    {
+                        let a = *la as usize;
+                        *u += mv[a];
+                        *l -= if a == arg { m2 } else { m1 };
+                        let (half, ref list, beyond) = nbs[a];
+                        let z = half.max(*l);
+                        if proven(*u, z) {
+                            continue;
+                        }
+                        let i = b * BLOCK + t;
+                        let xr = x.row(i);
+                        let ea = sq_dist_f64(xr, c.row(a));
+                        let ua = ea.sqrt() * (1.0 + 1e-12);
+                        *u = ua;
+                        if proven(ua, z) {
+                            continue;
+                        }
+                        // Centres farther than `lim` from c_a are provably farther from x than
+                        // c_a by a relative margin well above rounding.
+                        let lim = 2.0 * ua * (1.0 + 1e-9);
+                        let mut next = beyond;
+                        let mut best = (ea, a as u32);
+                        let mut second = f64::INFINITY;
+                        for &(dj, j) in list.iter() {
+                            if dj >= lim {
+                                next = dj;
+                                break;
+                            }
+                            let e = sq_dist_f64(xr, c.row(j as usize));
+                            // Lowest index on exact ties, as in `nearest`.
+                            if e < best.0 || (e == best.0 && j < best.1) {
+                                second = best.0;
+                                best = (e, j);
+                            } else if e < second {
+                                second = e;
+                            }
+                        }
+                        if next < lim {
+                            // The radius runs past the stored neighbours: full product.
+                            f.push(i as u32);
+                            continue;
+                        }
+                        *la = best.1;
+                        *u = best.0.sqrt() * (1.0 + 1e-12);
+                        let lb = second.sqrt().min(next - ua) * (1.0 - 1e-9);
+                        *l = if lb.is_finite() { lb.max(0.0) } else { 0.0 };
+                    }
+                    f
+                },
+            )
         })
         .collect();
     let rows: Vec<u32> = flagged.into_iter().flatten().collect();
-    if std::env::var("KM_DEBUG").is_ok() {
-        eprintln!("hamerly: {} of {} reassigned", rows.len(), labels.len());
-    }
     if rows.is_empty() {
         return;
     }
@@ -787,7 +851,8 @@ mod tests {
     fn hamerly_bounds_match_plain_lloyd_bit_for_bit() {
         // Overlapping blobs: many points change centre over many iterations.
         let (x, _) = blobs(6, 150, 5, 3.0, 21);
-        for (k, seed) in [(9, 1u64), (17, 2), (3, 3)] {
+        // k = 80 exceeds NEIGHBOURS, so both the local re-scan and the product fallback run.
+        for (k, seed) in [(9, 1u64), (17, 2), (3, 3), (80, 4)] {
             let mut rng = restart_rng(seed, 0);
             let init = plus_plus(&x, k, &mut rng);
             let (fast, labels) = lloyd_with_labels(&x, init.clone(), 40, 0.0);

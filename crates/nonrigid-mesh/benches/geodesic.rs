@@ -11,6 +11,21 @@ use nonrigid_mesh::primitives::icosphere;
 use nonrigid_mesh::sample::farthest_point_sampling;
 use std::hint::black_box;
 
+/// CPU time of the calling thread in seconds (Linux `schedstat`), robust to a loaded machine
+/// where wall time is not; `None` elsewhere.
+fn thread_cpu() -> Option<f64> {
+    let s = std::fs::read_to_string("/proc/thread-self/schedstat").ok()?;
+    Some(s.split_whitespace().next()?.parse::<f64>().ok()? * 1e-9)
+}
+
+/// CPU time of the whole process (all threads) in seconds, at 10 ms resolution (Linux).
+fn process_cpu() -> Option<f64> {
+    let s = std::fs::read_to_string("/proc/self/stat").ok()?;
+    let f: Vec<&str> = s.rsplit(')').next()?.split_whitespace().collect();
+    let ticks = f.get(11)?.parse::<f64>().ok()? + f.get(12)?.parse::<f64>().ok()?;
+    Some(ticks / 100.0)
+}
+
 /// One timing of each kind, printed to stderr.
 fn oneshot(subdivisions: u32) {
     let mesh = icosphere(subdivisions);
@@ -18,18 +33,20 @@ fn oneshot(subdivisions: u32) {
     let t = std::time::Instant::now();
     let solver = GeodesicSolver::new(&mesh);
     let built = t.elapsed();
-    let t = std::time::Instant::now();
+    let (t, c0) = (std::time::Instant::now(), process_cpu());
     let m = solver.matrix(&points);
     let wall = t.elapsed();
+    let matrix_cpu = c0.zip(process_cpu()).map(|(a, b)| b - a);
     // The matrix solves stop early; single solves run to the end, one thread.
-    let t = std::time::Instant::now();
+    let (t, c0) = (std::time::Instant::now(), thread_cpu());
     for &s in points.iter().take(200) {
         black_box(solver.distances_from(&[s]));
     }
     let single = t.elapsed() / 200;
+    let single_cpu = c0.zip(thread_cpu()).map(|(a, b)| (b - a) / 200.0 * 1e3);
     eprintln!(
-        "icosphere({subdivisions}) {} vertices: new {built:?}, matrix 1600 {wall:?} wall \
-         (checksum {:.6}), single solve {single:?}",
+        "icosphere({subdivisions}) {} vertices: new {built:?}; matrix 1600: {wall:?} wall, \
+         {matrix_cpu:?} s CPU (checksum {:.6}); single solve: {single:?} wall, {single_cpu:?} ms CPU",
         mesh.num_vertices(),
         m.iter().sum::<f64>(),
     );

@@ -38,6 +38,7 @@ use rayon::prelude::*;
 /// `AB` uses the frame `A = (0, 0)`, `B = (|AB|, 0)`, `C = |AC| (cos a, sin a)`; updating `B`
 /// over `AC` is the same with `B` and `C` swapped, so both share the angle `a` at `A`.
 #[derive(Debug, Clone, Copy)]
+#[repr(C, align(64))]
 struct Corner {
     b: u32,
     c: u32,
@@ -99,7 +100,7 @@ pub struct GeodesicSolver {
     corners: Vec<Corner>,
 }
 
-/// A binary min-heap of vertices keyed by tentative distance, with decrease-key: each vertex is
+/// A 4-ary min-heap of vertices keyed by tentative distance, with decrease-key: each vertex is
 /// in it at most once, so it stays as small as the front (lazy deletion made pops a third of the
 /// run time).
 #[derive(Debug, Default)]
@@ -110,6 +111,10 @@ struct IndexedHeap {
 }
 
 const NONE: u32 = u32::MAX;
+
+/// Children per heap node: a 4-ary heap is half as deep as a binary one, and its four
+/// children share a cache line, so pops (the costly operation) touch fewer lines.
+const ARITY: usize = 4;
 
 impl IndexedHeap {
     /// Empties the heap for `n` vertices.
@@ -152,7 +157,7 @@ impl IndexedHeap {
     fn sift_up(&mut self, mut i: usize) {
         let item = self.items[i];
         while i > 0 {
-            let parent = (i - 1) / 2;
+            let parent = (i - 1) / ARITY;
             if self.items[parent].0 <= item.0 {
                 break;
             }
@@ -169,15 +174,29 @@ impl IndexedHeap {
         let n = self.items.len();
         let item = self.items[i];
         loop {
-            let l = 2 * i + 1;
+            let l = ARITY * i + 1;
             if l >= n {
                 break;
             }
-            let r = l + 1;
-            let c = if r < n && self.items[r].0 < self.items[l].0 {
-                r
+            let key = |j: usize| self.items[j].0;
+            let c = if l + 3 < n {
+                // All four children: a two-round tournament, whose first round is two
+                // independent comparisons (a scan is one dependent chain).
+                let lo = if key(l + 1) < key(l) { l + 1 } else { l };
+                let hi = if key(l + 3) < key(l + 2) { l + 3 } else { l + 2 };
+                if key(hi) < key(lo) {
+                    hi
+                } else {
+                    lo
+                }
             } else {
-                l
+                let mut c = l;
+                for j in l + 1..n {
+                    if key(j) < key(c) {
+                        c = j;
+                    }
+                }
+                c
             };
             if self.items[c].0 >= item.0 {
                 break;
@@ -309,6 +328,28 @@ impl GeodesicSolver {
         out
     }
 
+    /// Asks the CPU to fetch the corner records of `v`, which is just reached and will be
+    /// popped some hundred pops later: the records of a large mesh do not fit the L2 cache, and
+    /// waiting for them at the pop was the largest single cost of a solve.
+    #[inline]
+    fn prefetch_corners(&self, v: usize) {
+        #[cfg(target_arch = "x86_64")]
+        {
+            use std::arch::x86_64::{_mm_prefetch, _MM_HINT_T0};
+            let (s, e) = (
+                self.corner_offsets[v] as usize,
+                self.corner_offsets[v + 1] as usize,
+            );
+            for k in &self.corners[s..e] {
+                // SAFETY: a prefetch is only a hint; it never faults and has no effect on
+                // program state, and the pointer comes from a live reference.
+                unsafe { _mm_prefetch::<_MM_HINT_T0>((k as *const Corner).cast::<i8>()) };
+            }
+        }
+        #[cfg(not(target_arch = "x86_64"))]
+        let _ = v;
+    }
+
     /// Fast marching from `sources`; with `targets` (a mask and its number of set entries),
     /// stops once every target vertex is final (the other distances are then only upper bounds).
     fn solve(&self, sources: &[u32], targets: Option<(&[bool], usize)>, ws: &mut Workspace) {
@@ -359,12 +400,18 @@ impl GeodesicSolver {
                     let db = if alive[b] { dist[b] } else { f64::INFINITY };
                     let (cx, cy) = (k.lac * k.cos_a, k.lac * k.sin_a);
                     let cand = update(d, db, k.lab, k.inv_2ab, cx, cy, k.lac, k.lbc);
+                    if dist[c] == f64::INFINITY {
+                        self.prefetch_corners(c);
+                    }
                     relax(heap, dist, alive, c, cand);
                 }
                 if !alive[b] || k.lab * k.lab + k.lbc * k.lbc < k.lac * k.lac {
                     let dc = if alive[c] { dist[c] } else { f64::INFINITY };
                     let (cx, cy) = (k.lab * k.cos_a, k.lab * k.sin_a);
                     let cand = update(d, dc, k.lac, k.inv_2ac, cx, cy, k.lab, k.lbc);
+                    if dist[b] == f64::INFINITY {
+                        self.prefetch_corners(b);
+                    }
                     relax(heap, dist, alive, b, cand);
                 }
             }

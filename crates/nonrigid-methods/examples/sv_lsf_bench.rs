@@ -13,7 +13,7 @@
 //!
 //! ```text
 //! RAYON_NUM_THREADS=1 cargo run --release -p nonrigid-methods --example sv_lsf_bench -- \
-//!     2 3 10000 time
+//!     2 3 10000 time [max_pairs]
 //! ```
 
 use nonrigid_encode::pca::Pca;
@@ -21,8 +21,8 @@ use nonrigid_encode::Features;
 use nonrigid_eval::{evaluate, DistMatrix};
 use nonrigid_mesh::cache::DiskCache;
 use nonrigid_methods::sv_lsf::{
-    oriented_points, shape_seed, LsfExtractor, LsfParams, PairRule, SparseProjector, SvLsf,
-    SvLsfParams, RUN_KPCA, RUN_SV,
+    oriented_points, shape_seed, LsfExtractor, LsfParams, PairRule, Scratch, SparseProjector,
+    SvLsf, SvLsfParams, RUN_KPCA, RUN_SV,
 };
 use nonrigid_methods::{Context, Family, ShapeSet};
 use nonrigid_synth::{generate_model, model_seed};
@@ -71,7 +71,7 @@ fn main() {
     );
 
     if timing {
-        time_lsf(&set);
+        time_lsf(&set, args.get(4).map(|m| m.parse().expect("max_pairs")));
         return;
     }
 
@@ -134,8 +134,11 @@ fn main() {
 
 /// Times the per-shape stages (sampling, extractor, pair counts, sparse projection) one shape
 /// at a time on the calling thread.
-fn time_lsf(set: &ShapeSet) {
-    let p = LsfParams::default();
+fn time_lsf(set: &ShapeSet, max_pairs: Option<usize>) {
+    let mut p = LsfParams::default();
+    if let Some(m) = max_pairs {
+        p.max_pairs = m;
+    }
     let (mut t_pts, mut t_ex, mut t_counts, mut t_proj) = (0.0, 0.0, 0.0, 0.0);
     let mut checksum: u64 = 0xcbf2_9ce4_8422_2325;
     let mut pairs: u64 = 0;
@@ -147,84 +150,29 @@ fn time_lsf(set: &ShapeSet) {
         let t = Cpu::now();
         let ex = LsfExtractor::new(&pts, &p, seed);
         t_ex += t.elapsed().as_secs_f64();
-        {
-            use kiddo::{immutable::float::kdtree::ImmutableKdTree, SquaredEuclidean};
-            use rand::Rng;
-            let tree: ImmutableKdTree<f64, u32, 3, 32> =
-                ImmutableKdTree::new_from_slice(&pts.points);
-            let radii = nonrigid_methods::sv_lsf::lsf::soi_radii(pts.points.len(), &p, seed);
-            let t = Cpu::now();
-            let mut tot = 0usize;
-            let mut mem = Vec::new();
-            for c in 0..pts.points.len() {
-                let mut v: Vec<u32> = tree
-                    .within_unsorted::<SquaredEuclidean>(&pts.points[c], radii[c] * radii[c])
-                    .into_iter()
-                    .map(|x| x.item)
-                    .collect();
-                v.sort_unstable();
-                tot += v.len();
-                mem.push(v);
-            }
-            let tq = t.elapsed().as_secs_f64();
-            let t = Cpu::now();
-            let mut s = 0usize;
-            for c in 0..pts.points.len() {
-                let mut rng = ChaCha8Rng::seed_from_u64(seed);
-                rng.set_stream(c as u64 + 1);
-                let m = mem[c].len().max(2);
-                for _ in 0..2000 {
-                    s += rng.random_range(0..m) + rng.random_range(0..m - 1);
-                }
-            }
-            let tr = t.elapsed().as_secs_f64();
-            let t = Cpu::now();
-            let mut big = vec![0u32; 20_000_000];
-            ChaCha8Rng::seed_from_u64(seed).fill(&mut big[..]);
-            s += big[12345] as usize;
-            let tf = t.elapsed().as_secs_f64();
-            println!("  fill 20M u32 {tf:.4}s");
-            let t = Cpu::now();
-            let mut rng = ChaCha8Rng::seed_from_u64(seed);
-            let idx: Vec<(usize, usize)> = (0..7_000_000)
-                .map(|_| (rng.random_range(0..5000), rng.random_range(0..5000)))
-                .collect();
-            let t0 = t.elapsed().as_secs_f64();
-            let t = Cpu::now();
-            let mut h = 0usize;
-            for &(a, b) in &idx {
-                h += nonrigid_methods::sv_lsf::lsf::pair_bin(
-                    pts.points[a],
-                    pts.normals[a],
-                    pts.points[b],
-                    pts.normals[b],
-                    0.3,
-                )
-                .unwrap_or(0);
-            }
-            let tb = t.elapsed().as_secs_f64();
-            println!("  query+sort {tq:.4}s (mean {} members), rng {tr:.4}s, idx gen {t0:.4}s, 7M pair_bin {tb:.4}s [{s} {h}]", tot / pts.points.len());
-        }
+        let mut scratch = Scratch::default();
         let t = Cpu::now();
-        let counts: Vec<_> = (0..ex.len()).map(|c| ex.counts(c)).collect();
-        t_counts += t.elapsed().as_secs_f64();
-        for (c, tot) in &counts {
-            pairs += *tot as u64;
-            for &k in c.iter() {
-                checksum = (checksum ^ k as u64).wrapping_mul(0x0100_0000_01b3);
-            }
+        for c in 0..ex.len() {
+            pairs += ex.counts_with(c, &mut scratch).1 as u64;
         }
+        t_counts += t.elapsed().as_secs_f64();
         // A PCA of this shape's own first 500 LSFs: enough to time the projection.
         let rows: Vec<Vec<f32>> = (0..500).map(|c| ex.lsf(c)).collect();
         let pca = Pca::fit(&Features::from_rows(&rows).unwrap(), 64, false).unwrap();
         let proj = SparseProjector::new(&pca).unwrap();
         let mut out = vec![0.0f32; 64];
         let t = Cpu::now();
-        for (c, tot) in &counts {
-            proj.project(c, *tot, &mut out);
+        for c in 0..ex.len() {
+            let (counts, tot) = ex.counts_with(c, &mut scratch);
+            proj.project(&counts, tot, &mut out);
+            for &k in counts.iter() {
+                checksum = (checksum ^ k as u64).wrapping_mul(0x0100_0000_01b3);
+            }
         }
+        // The projection's share (and the checksum's): both loops less the counts alone.
         t_proj += t.elapsed().as_secs_f64();
     }
+    t_proj -= t_counts;
     let n = set.len() as f64;
     println!(
         "per shape: points {:.4}s, extractor {:.4}s, counts {:.4}s, projection {:.4}s; \

@@ -379,8 +379,8 @@ fn batched_bins_equal_the_scalar_bin_pair_by_pair() {
     }
     pts.push(pts[0]);
     nrm.push(nrm[0]);
-    pts.push([pts[1][0], pts[1][1], pts[1][2] + 0.1]);
-    nrm.push(nrm[1]);
+    pts.push([pts[301][0], pts[301][1], pts[301][2] + 0.1]);
+    nrm.push(nrm[301]);
     let n = pts.len() as u32;
     let (mut a, mut b) = (Vec::new(), Vec::new());
     for i in 0..n {
@@ -391,10 +391,14 @@ fn batched_bins_equal_the_scalar_bin_pair_by_pair() {
             }
         }
     }
-    a.push(0);
-    b.push(306);
+    // The planted degenerate pairs, last, so that a partial group of four is left over too.
+    a.extend([0, 301, 2]);
+    b.extend([305, 306, 3]);
     let codes = pair_bins(&pts, &nrm, &a, &b, 0.3);
     assert_eq!(codes.len(), a.len());
+    let k = codes.len();
+    assert_eq!(&codes[k - 3..k - 1], &[DEGENERATE, DEGENERATE]);
+    assert_ne!(codes[k - 1], DEGENERATE);
     let mut degenerate = 0;
     for ((&i, &j), &code) in a.iter().zip(&b).zip(&codes) {
         let (i, j) = (i as usize, j as usize);
@@ -402,8 +406,9 @@ fn batched_bins_equal_the_scalar_bin_pair_by_pair() {
         assert_eq!(code, want, "pair {i} {j}");
         degenerate += (code == DEGENERATE) as usize;
     }
+    let self_pairs = a.iter().zip(&b).filter(|(i, j)| i == j).count();
     assert!(
-        degenerate > n as usize,
+        degenerate >= self_pairs + 2,
         "self pairs and the planted ones are degenerate"
     );
 }

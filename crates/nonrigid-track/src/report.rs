@@ -143,13 +143,13 @@ fn figures(s: &TrackSummary, out: &mut String) -> Result<()> {
     let names: Vec<&str> = best.iter().map(|(n, _)| n.as_str()).collect();
     let bars = nonrigid_eval::plots::measures_svg(&best, Averaging::Micro)?;
     let pr = nonrigid_eval::plots::pr_svg(&best, Averaging::Micro)?;
-    let _ = write!(
+    let _ = writeln!(
         out,
         "<h2>Figure 8: best run of each group, five measures</h2><figure>{}\
 <figcaption>Column charts of NN, FT, ST, E and DCG of the best run of each group ({}), \
 micro-averaged on this database.</figcaption></figure>\
 <h2>Figure 9: precision-recall curves of the best runs</h2><figure>{}\
-<figcaption>Precision at recall 0.05, ..., 1.00, averaged over all queries.</figcaption></figure>\n",
+<figcaption>Precision at recall 0.05, ..., 1.00, averaged over all queries.</figcaption></figure>",
         inline_svg(&bars),
         esc(&names.join(", ")),
         inline_svg(&pr)
@@ -197,9 +197,9 @@ not averaged.</p><table><tr><th class=\"l\">Class</th><th>Size</th>",
     }
     out.push_str("</table>\n");
     for r in &s.runs {
-        let _ = write!(
+        let _ = writeln!(
             out,
-            "<details><summary>{}: all measures per class</summary><pre>{}</pre></details>\n",
+            "<details><summary>{}: all measures per class</summary><pre>{}</pre></details>",
             esc(&r.name),
             esc(&nonrigid_eval::report::per_class_table(&r.evaluation))
         );
@@ -207,20 +207,20 @@ not averaged.</p><table><tr><th class=\"l\">Class</th><th>Size</th>",
 }
 
 fn timings(s: &TrackSummary, out: &mut String) {
-    let _ = write!(
+    let _ = writeln!(
         out,
         "<h2>Time per run and per stage</h2><p class=\"note\">Whole track: {:.1} s on {} \
 threads. Per-mesh cache: {} entries reused, {} computed. Runs of one family share its \
 computation; its time is shown on each of them.</p>\
 <table><tr><th class=\"l\">Run</th><th class=\"l\">Family</th><th>Family s</th>\
-<th>Matrix s</th><th class=\"l\">Parameters</th></tr>\n",
+<th>Matrix s</th><th class=\"l\">Parameters</th></tr>",
         s.seconds, s.threads, s.cache_hits, s.cache_misses
     );
     for r in &s.runs {
-        let _ = write!(
+        let _ = writeln!(
             out,
             "<tr><td class=\"l\">{}</td><td class=\"l\">{}</td><td>{:.2}</td><td>{:.3}</td>\
-<td class=\"l\">{}</td></tr>\n",
+<td class=\"l\">{}</td></tr>",
             esc(&r.name),
             esc(&r.family),
             r.family_seconds,
@@ -233,10 +233,10 @@ computation; its time is shown on each of them.</p>\
 <th>Seconds</th><th>Cache reused</th><th>Cache computed</th></tr>\n",
     );
     for t in &s.stages {
-        let _ = write!(
+        let _ = writeln!(
             out,
             "<tr><td class=\"l\">{}</td><td class=\"l\">{}</td><td>{}</td><td>{:.3}</td>\
-<td>{}</td><td>{}</td></tr>\n",
+<td>{}</td><td>{}</td></tr>",
             esc(&t.family),
             esc(&t.stage),
             t.steps,
@@ -257,10 +257,10 @@ left out of the database and of their classes (<code>--skip-bad</code>).</p><tab
 <th class=\"l\">Reason</th></tr>\n",
         );
         for b in &s.skipped {
-            let _ = write!(
+            let _ = writeln!(
                 out,
                 "<tr><td class=\"l\">{}</td><td class=\"l\">{}</td><td class=\"l\">{}</td>\
-<td class=\"l\">{}</td></tr>\n",
+<td class=\"l\">{}</td></tr>",
                 esc(&b.name),
                 esc(&b.class),
                 esc(&b.path.display().to_string()),

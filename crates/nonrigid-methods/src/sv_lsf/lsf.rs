@@ -11,7 +11,13 @@
 //! ((i_alpha * 5 + i_beta) * 5 + i_gamma) * 5 + i_delta. delta is divided by the largest distance
 //! the pair rule allows inside the SOI, so that SOIs of different radii are comparable.
 //!
-//! Hand-written: no crate computes surflet-pair features; the neighbour queries use kiddo.
+//! Hand-written: no crate computes surflet-pair features. The SOI queries use a uniform grid
+//! (`Grid`, same members as kiddo's k-d tree, which remains for the nearest-k fallback), the
+//! pairs go four at a time through an AVX2 kernel when the CPU has it (the same IEEE
+//! operations in the same order, so the bins are bit-identical to the scalar [`pair_bin`];
+//! detected at run time, scalar otherwise), and the pair indices come from a buffered ChaCha
+//! stream that reproduces `random_range` exactly. These made the per-shape LSF pass about four
+//! times as fast without changing one count (see the `sv_lsf` module doc).
 
 use kiddo::{immutable::float::kdtree::ImmutableKdTree, SquaredEuclidean};
 use rand::{Rng, RngCore, SeedableRng};
@@ -500,6 +506,106 @@ impl<'a> Draws<'a> {
     }
 }
 
+/// A uniform grid over the points for the fixed-radius SOI queries: cells of a third of the
+/// largest radius, x fastest, so that a query reads one contiguous run of points per (y, z)
+/// row of cells. It returns exactly the points with squared distance <= r^2, computed as
+/// kiddo's `SquaredEuclidean` does, so the members equal the k-d tree's; it was four times as
+/// fast as kiddo's `within_unsorted` for these radii (the tree remains for the nearest-k
+/// fallback).
+struct Grid {
+    lo: V3,
+    inv_h: f64,
+    dims: [usize; 3],
+    /// Start of each cell's run in `order` (one more entry than cells).
+    start: Vec<u32>,
+    /// Point indices by cell, increasing within a cell.
+    order: Vec<u32>,
+    /// Their positions, in the same order (the scan reads them sequentially).
+    pos: Vec<V3>,
+}
+
+impl Grid {
+    fn new(points: &[V3], r_max: f64) -> Grid {
+        let mut lo = [f64::INFINITY; 3];
+        let mut hi = [f64::NEG_INFINITY; 3];
+        for p in points {
+            for k in 0..3 {
+                lo[k] = lo[k].min(p[k]);
+                hi[k] = hi[k].max(p[k]);
+            }
+        }
+        if points.is_empty() || lo.iter().chain(&hi).any(|x| !x.is_finite()) {
+            lo = [0.0; 3];
+            hi = [0.0; 3];
+        }
+        let extent = (0..3).map(|k| hi[k] - lo[k]).fold(0.0, f64::max);
+        // At most ~64 cells a side, whatever the radius.
+        let h = (r_max / 3.0).max(extent / 64.0).max(1e-9);
+        let inv_h = 1.0 / h;
+        let dims = [0, 1, 2].map(|k| ((hi[k] - lo[k]) * inv_h) as usize + 1);
+        let cell = |p: &V3| {
+            let c = [0, 1, 2].map(|k| (((p[k] - lo[k]) * inv_h) as usize).min(dims[k] - 1));
+            (c[2] * dims[1] + c[1]) * dims[0] + c[0]
+        };
+        let n_cells = dims[0] * dims[1] * dims[2];
+        let mut start = vec![0u32; n_cells + 1];
+        for p in points {
+            start[cell(p) + 1] += 1;
+        }
+        for i in 0..n_cells {
+            start[i + 1] += start[i];
+        }
+        let mut fill = start.clone();
+        let mut order = vec![0u32; points.len()];
+        for (i, p) in points.iter().enumerate() {
+            let c = cell(p);
+            order[fill[c] as usize] = i as u32;
+            fill[c] += 1;
+        }
+        let pos = order.iter().map(|&i| points[i as usize]).collect();
+        Grid {
+            lo,
+            inv_h,
+            dims,
+            start,
+            order,
+            pos,
+        }
+    }
+
+    /// Appends the indices of the points within distance `r` of `p` (inclusive), unordered.
+    fn within(&self, p: V3, r: f64, out: &mut Vec<u32>) {
+        let r2 = r * r;
+        // The cell range is widened by a hair so that rounding cannot drop a boundary point.
+        let span = |k: usize, x: f64| {
+            let t = (x - self.lo[k]) * self.inv_h;
+            if t <= 0.0 {
+                0
+            } else {
+                (t as usize).min(self.dims[k] - 1)
+            }
+        };
+        let pad = r * (1.0 + 1e-9) + 1e-12;
+        let a = [0, 1, 2].map(|k| span(k, p[k] - pad));
+        let b = [0, 1, 2].map(|k| span(k, p[k] + pad));
+        for z in a[2]..=b[2] {
+            for y in a[1]..=b[1] {
+                let row = (z * self.dims[1] + y) * self.dims[0];
+                let (s, e) = (
+                    self.start[row + a[0]] as usize,
+                    self.start[row + b[0] + 1] as usize,
+                );
+                for (q, &i) in self.pos[s..e].iter().zip(&self.order[s..e]) {
+                    let d = [p[0] - q[0], p[1] - q[1], p[2] - q[2]];
+                    if 0.0 + d[0] * d[0] + d[1] * d[1] + d[2] * d[2] <= r2 {
+                        out.push(i);
+                    }
+                }
+            }
+        }
+    }
+}
+
 /// Computes LSFs of an oriented point set on demand: a k-d tree over the points plus each SOI's
 /// radius.
 pub struct LsfExtractor<'a> {
@@ -509,6 +615,7 @@ pub struct LsfExtractor<'a> {
     params: LsfParams,
     seed: u64,
     avx2: bool,
+    grid: Grid,
 }
 
 impl<'a> LsfExtractor<'a> {
@@ -521,6 +628,7 @@ impl<'a> LsfExtractor<'a> {
             params: params.clone(),
             seed,
             avx2: has_avx2(),
+            grid: Grid::new(&pts.points, params.r_max.max(params.r_min)),
         }
     }
 
@@ -540,12 +648,7 @@ impl<'a> LsfExtractor<'a> {
         let p = self.pts.points[c];
         let r = self.radii[c];
         members.clear();
-        members.extend(
-            self.tree
-                .within_unsorted::<SquaredEuclidean>(&p, r * r)
-                .into_iter()
-                .map(|nn| nn.item),
-        );
+        self.grid.within(p, r, members);
         let mut r_used = r;
         let want = (self.params.min_neighbours + 1).min(self.len());
         if members.len() < want {
@@ -673,6 +776,38 @@ impl<'a> LsfExtractor<'a> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn grid_finds_exactly_the_tree_neighbours() {
+        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        // Clustered and duplicated points, some exactly a radius apart on a lattice.
+        let mut pts: Vec<V3> = (0..3000)
+            .map(|_| std::array::from_fn(|_| rng.random_range(-0.5..0.5f64).powi(3) * 4.0))
+            .collect();
+        pts.extend((0..200).map(|i| [0.05 * (i % 10) as f64, 0.05 * (i / 10 % 10) as f64, 0.0]));
+        pts.push(pts[0]);
+        let tree: ImmutableKdTree<f64, u32, 3, 32> = ImmutableKdTree::new_from_slice(&pts);
+        let grid = Grid::new(&pts, 0.15);
+        let mut got = Vec::new();
+        for (c, &r) in [0.01, 0.05, 0.1, 0.15, 0.2]
+            .iter()
+            .cycle()
+            .take(pts.len())
+            .enumerate()
+        {
+            let p = pts[c];
+            let mut want: Vec<u32> = tree
+                .within_unsorted::<SquaredEuclidean>(&p, r * r)
+                .into_iter()
+                .map(|nn| nn.item)
+                .collect();
+            want.sort_unstable();
+            got.clear();
+            grid.within(p, r, &mut got);
+            got.sort_unstable();
+            assert_eq!(got, want, "query {c} radius {r}");
+        }
+    }
 
     #[test]
     fn buffered_draws_equal_random_range() {
