@@ -21,9 +21,14 @@
 //! at the vertex usually carries the better value. An update is not clamped to be causal
 //! (`>= max(T_A, T_B)`): a value below an already final one only makes that vertex final sooner.
 //!
-//! The triangle frames are built once in [`GeodesicSolver::new`], stored per vertex as the list
-//! of (neighbour, third vertex, frame) updates it performs when it becomes final, so the many
-//! solves of a geodesic distance matrix share them;
+//! The triangle frames are built once in [`GeodesicSolver::new`], stored per vertex as one
+//! 64-byte record per incident triangle (edge lengths, the angle's cosine and sine), with the
+//! vertices renumbered in breadth-first order for locality, so the many solves of a geodesic
+//! distance matrix share them and recompute no geometry. The front is a 4-ary indexed heap
+//! with decrease-key; a newly reached vertex's records are prefetched, as they are read when it
+//! is popped and a large mesh's records do not fit the L2 cache. Per-solve buffers are reused
+//! per thread. Together these made a solve 1.15x to 1.4x cheaper in CPU time than the first
+//! version, with identical results (`GEODESIC_ONESHOT=1` in `benches/geodesic.rs` measures it).
 //! [`GeodesicSolver::matrix`] runs one solve per point in parallel (rayon) and stops each solve
 //! once all requested points are final. Hand-written: no maintained Rust crate offers fast
 //! marching on triangle meshes.
@@ -183,7 +188,11 @@ impl IndexedHeap {
                 // All four children: a two-round tournament, whose first round is two
                 // independent comparisons (a scan is one dependent chain).
                 let lo = if key(l + 1) < key(l) { l + 1 } else { l };
-                let hi = if key(l + 3) < key(l + 2) { l + 3 } else { l + 2 };
+                let hi = if key(l + 3) < key(l + 2) {
+                    l + 3
+                } else {
+                    l + 2
+                };
                 if key(hi) < key(lo) {
                     hi
                 } else {
@@ -198,15 +207,15 @@ impl IndexedHeap {
                 }
                 c
             };
-            if self.items[c].0 >= item.0 {
-                break;
-            }
+            // Bottom-up (Wegener): the moved item, the former last leaf, nearly always
+            // belongs near the bottom again, so walk the hole down without comparing it and
+            // sift it up from there.
             self.items[i] = self.items[c];
             self.pos[self.items[i].1 as usize] = i as u32;
             i = c;
         }
         self.items[i] = item;
-        self.pos[item.1 as usize] = i as u32;
+        self.sift_up(i);
     }
 }
 
@@ -264,7 +273,10 @@ impl GeodesicSolver {
         new_offsets.push(0u32);
         let mut new_corners = Vec::with_capacity(corners.len());
         for &v in &order {
-            let (s, e) = (offsets[v as usize] as usize, offsets[v as usize + 1] as usize);
+            let (s, e) = (
+                offsets[v as usize] as usize,
+                offsets[v as usize + 1] as usize,
+            );
             new_corners.extend(corners[s..e].iter().map(|k| Corner {
                 b: rank[k.b as usize],
                 c: rank[k.c as usize],
@@ -620,6 +632,33 @@ mod tests {
             }
         }
         assert!(worst < 0.02, "worst relative error {worst}");
+    }
+
+    #[test]
+    fn vertex_order_does_not_change_distances() {
+        // The solver renumbers vertices internally; a relabelled mesh must give the same
+        // distances at the relabelled vertices (up to round-off from the heap's tie order).
+        use rand::seq::SliceRandom;
+        use rand::SeedableRng;
+        let m = icosphere(3);
+        let n = m.num_vertices();
+        let mut perm: Vec<u32> = (0..n as u32).collect(); // new index -> old index
+        perm.shuffle(&mut rand_chacha::ChaCha8Rng::seed_from_u64(7));
+        let mut inv = vec![0u32; n];
+        for (new, &old) in perm.iter().enumerate() {
+            inv[old as usize] = new as u32;
+        }
+        let positions = perm.iter().map(|&o| m.positions[o as usize]).collect();
+        let triangles = m
+            .triangles
+            .iter()
+            .map(|t| t.map(|v| inv[v as usize]))
+            .collect();
+        let p = TriMesh::new(positions, triangles).unwrap();
+        let (d, dp) = (geodesic_from(&m, &[5]), geodesic_from(&p, &[inv[5]]));
+        for v in 0..n {
+            assert!((d[v] - dp[inv[v] as usize]).abs() < 1e-12, "vertex {v}");
+        }
     }
 
     #[test]

@@ -778,6 +778,26 @@ mod tests {
     use super::*;
 
     #[test]
+    fn vector_and_scalar_kernels_agree() {
+        let mut rng = ChaCha8Rng::seed_from_u64(8);
+        let mut soa = Soa::default();
+        for _ in 0..200 {
+            let p: V3 = std::array::from_fn(|_| rng.random_range(-0.2..0.2));
+            let n: V3 = std::array::from_fn(|_| rng.random_range(-1.0..1.0f64));
+            let l = dot(n, n).sqrt();
+            soa.push(p, n.map(|x| x / l));
+        }
+        let a: Vec<u32> = (0..1001).map(|_| rng.random_range(0..200)).collect();
+        let b: Vec<u32> = (0..1001).map(|_| rng.random_range(0..200)).collect();
+        let (mut fast, mut slow) = (Vec::new(), Vec::new());
+        bins_soa(&soa, &a, &b, 0.4, has_avx2(), &mut fast);
+        bins_soa(&soa, &a, &b, 0.4, false, &mut slow);
+        assert_eq!(fast, slow);
+        assert_eq!(fast.len(), 1001);
+        assert!(fast.iter().any(|&c| c == DEGENERATE), "self pairs drawn");
+    }
+
+    #[test]
     fn grid_finds_exactly_the_tree_neighbours() {
         let mut rng = ChaCha8Rng::seed_from_u64(3);
         // Clustered and duplicated points, some exactly a radius apart on a lattice.
