@@ -794,7 +794,7 @@ mod tests {
         bins_soa(&soa, &a, &b, 0.4, false, &mut slow);
         assert_eq!(fast, slow);
         assert_eq!(fast.len(), 1001);
-        assert!(fast.iter().any(|&c| c == DEGENERATE), "self pairs drawn");
+        assert!(fast.contains(&DEGENERATE), "self pairs drawn");
     }
 
     #[test]

@@ -48,17 +48,19 @@
 //! | first version (kiddo query, scalar bin, `random_range`) | 0.91 s        | 5.8  |
 //! | branch-free scalar bin                            | 0.60 s              | 7.0  |
 //! | + AVX2 4-pair kernel, SoA gather, buffered draws  | 0.27 s              | 3.0  |
-//! | + grid queries, reused per-thread buffers         | 0.21 s              | 3.3  |
+//! | + grid queries, reused per-thread buffers         | 0.21-0.30 s         | 2.5-3.3 |
 //!
 //! Every step left the pair counts bit-identical (the example prints a checksum of all counts:
-//! `95461d80b364dfdf` before and after), so accuracy is unchanged; the small benchmark below
-//! reproduces its table to the fourth decimal. The sparse projection adds about 0.02 s.
-//! At 0.21 s of CPU per shape the 1,200 SHREC'15 meshes need about 4.2 CPU-minutes of LSF, about
-//! 2.1 minutes on both cores (plus the PCA sample, 42 SOIs per shape there). Halving
-//! `max_pairs` to 1,000 saves only about a fifth of the LSF stage (a third of the remaining
-//! cost is per SOI, not per pair) and scored lower on the 5,000-point benchmark
-//! (10 x 6, 3,000 vertices, K = 256: SV-LSF NN/FT/ST/DCG 0.9661/0.9051/0.9610/0.9649 with
-//! 2,000 pairs against 0.9492/0.8992/0.9729/0.9598 with 1,000), so it stays 2,000.
+//! `95461d80b364dfdf` for `2 1 10000 time` before and after), so accuracy is unchanged; the
+//! small benchmark above reproduces its table to the fourth decimal. The sparse projection
+//! adds 0.03-0.06 s. At about 0.3 s of CPU per shape the 1,200 SHREC'15 meshes need about
+//! 6 CPU-minutes of LSF, 3 minutes on two free cores; in the whole pipeline on the loaded
+//! machine (load 3) the LSF stage took 0.30 s of wall time per shape (10 x 6, 5,000 points:
+//! 17.6 s for 59 shapes), 6 minutes at 1,200 shapes, against 1.26 s (25 minutes, load 5)
+//! before. Halving `max_pairs` to 1,000 saved only a fifth of the LSF stage (a third of the
+//! cost is per SOI, not per pair) and scored lower on the 5,000-point benchmark (10 x 6, 3,000
+//! vertices, K = 256: SV-LSF NN/FT/ST/DCG 0.9661/0.9051/0.9610/0.9649 with 2,000 pairs against
+//! 0.9492/0.8992/0.9729/0.9598 with 1,000), so it stays 2,000.
 //!
 //! **Caching.** Nothing is cached: a shape's LSF-625 is 5,000 x 625 f32 (12.5 MB, 15 GB for
 //! 1,200 shapes), too much disk for a per-mesh cache (the read-back time was not measured). The
