@@ -28,7 +28,7 @@ enum Command {
     Eval(eval_cmd::EvalArgs),
     /// The k smallest Laplace-Beltrami eigenpairs of a mesh.
     Spectrum(spectral_cmd::SpectrumArgs),
-    /// Per-vertex spectral signatures (HKS, SI-HKS, WKS) of a mesh.
+    /// Per-vertex spectral signatures (HKS, SI-HKS, WKS, SGWS) of a mesh.
     Signature(spectral_cmd::SignatureArgs),
     /// Generate a SHREC'15-like benchmark of articulated shapes.
     Synth(synth_cmd::SynthArgs),
@@ -43,6 +43,13 @@ enum Command {
 }
 
 fn main() {
+    // Like any Unix filter: a closed pipe (`nonrigid runs | head`) ends the process quietly
+    // instead of making every print fail.
+    #[cfg(unix)]
+    // SAFETY: restoring the default disposition of SIGPIPE before any thread starts.
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+    }
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Mesh(c) => mesh_cmd::run(c),

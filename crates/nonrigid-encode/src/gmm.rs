@@ -93,6 +93,22 @@ pub struct Posteriors {
 }
 
 impl Posteriors {
+    /// The most probable stored component of each point (the lower index on ties).
+    pub fn best_components(&self) -> Vec<u32> {
+        (0..self.len())
+            .map(|i| {
+                let (lo, hi) = (self.offsets[i], self.offsets[i + 1]);
+                let mut best = (0u32, f64::NEG_INFINITY);
+                for (&c, &w) in self.components[lo..hi].iter().zip(&self.weights[lo..hi]) {
+                    if w > best.1 || (w == best.1 && c < best.0) {
+                        best = (c, w);
+                    }
+                }
+                best.0
+            })
+            .collect()
+    }
+
     /// Number of points.
     pub fn len(&self) -> usize {
         self.offsets.len() - 1
@@ -218,9 +234,20 @@ impl Gmm {
         // Reference component per point (the k-means label, then the previous E-step's best).
         let mut refs = post.components;
         let mut prev = f64::NEG_INFINITY;
+        // On data without cluster structure (real local features) the bounds rarely prune, and
+        // the scalar fallback costs far more than the matrix-product path: switch for good.
+        let mut use_product = false;
         for it in 0..=p.max_iter {
-            let (post, best) = g.posteriors_with_refs(x, &refs);
-            refs = best;
+            let post = if use_product {
+                let post = g.posteriors_unchecked(x);
+                refs = post.best_components();
+                post
+            } else {
+                let (post, best, unpruned) = g.posteriors_with_refs(x, &refs);
+                use_product = unpruned * 4 > n;
+                refs = best;
+                post
+            };
             let ll = post.log_density.iter().sum::<f64>() / n as f64;
             g.log_likelihood.push(ll);
             if it == p.max_iter || (it > 0 && ll - prev < p.tol) {
@@ -327,7 +354,8 @@ impl Gmm {
     /// neighbour list and are scored exactly in f64; a row whose radius runs past the list is
     /// scored against every component. The kept posteriors are those of
     /// [`Gmm::posteriors`]; the log-density differs only by dropped terms `< e^-40` each.
-    fn posteriors_with_refs(&self, x: &Features, refs: &[u32]) -> (Posteriors, Vec<u32>) {
+    /// Also returns how many points fell back to scoring every component.
+    fn posteriors_with_refs(&self, x: &Features, refs: &[u32]) -> (Posteriors, Vec<u32>, usize) {
         const NB: usize = 48;
         let pr = self.prepare();
         let d = self.dim;
@@ -373,7 +401,7 @@ impl Gmm {
         let score = |xr: &[f32], j: usize| {
             pr.c0[j] - 0.5 * weighted_sq_dist_f64(xr, self.mean(j), &pr.inv_var[j * d..(j + 1) * d])
         };
-        type Block = (BlockPost, Vec<u32>);
+        type Block = (BlockPost, Vec<u32>, usize);
         let blocks: Vec<Block> = (0..n.div_ceil(BLOCK))
             .into_par_iter()
             .map(|b| {
@@ -387,6 +415,7 @@ impl Gmm {
                         let mut ld = Vec::with_capacity(hi - lo);
                         let mut best = Vec::with_capacity(hi - lo);
                         let mut cand: Vec<(u32, f64)> = Vec::new();
+                        let mut unpruned = 0usize;
                         for (i, &a) in refs.iter().enumerate().take(hi).skip(lo) {
                             let xr = x.row(i);
                             let a = a as usize;
@@ -417,6 +446,7 @@ impl Gmm {
                             }
                             if !pruned {
                                 // Radius past the stored neighbours (or no usable reference).
+                                unpruned += 1;
                                 cand.clear();
                                 cand.extend(
                                     (0..k)
@@ -451,7 +481,7 @@ impl Gmm {
                             ld.push(mx + sum.ln());
                             best.push(bj);
                         }
-                        ((counts, comps, ws, ld), best)
+                        ((counts, comps, ws, ld), best, unpruned)
                     },
                 )
             })
@@ -461,7 +491,9 @@ impl Gmm {
         let (mut components, mut weights) = (Vec::new(), Vec::new());
         let mut log_density = Vec::with_capacity(n);
         let mut best = Vec::with_capacity(n);
-        for ((counts, c, w, l), bb) in blocks {
+        let mut unpruned = 0;
+        for ((counts, c, w, l), bb, u) in blocks {
+            unpruned += u;
             for cnt in counts {
                 offsets.push(offsets.last().unwrap() + cnt);
             }
@@ -476,7 +508,7 @@ impl Gmm {
             weights,
             log_density,
         };
-        (post, best)
+        (post, best, unpruned)
     }
 
     fn posteriors_unchecked(&self, x: &Features) -> Posteriors {
@@ -834,8 +866,10 @@ mod tests {
             .collect();
         let poor: Vec<u32> = (0..x.rows() as u32).map(|i| (i * 7) % k as u32).collect();
         let bad = vec![u32::MAX; x.rows()];
+        // The product path's most probable components are the ones the pruned path reports.
+        assert_eq!(want.best_components(), good);
         for refs in [good.clone(), poor, bad] {
-            let (got, best) = g.posteriors_with_refs(&x, &refs);
+            let (got, best, _) = g.posteriors_with_refs(&x, &refs);
             assert_eq!(got.offsets, want.offsets);
             assert_eq!(got.components, want.components);
             for (a, b) in got.weights.iter().zip(&want.weights) {

@@ -206,15 +206,15 @@ pub fn ensure_default_db(dir: &Path, progress: &TrackProgress) -> Result<()> {
         "generating the default synthetic benchmark in {}",
         dir.display()
     ));
-    generate_synth(dir, nonrigid_synth::SynthParams::default().seed, progress)
+    generate_synth(dir, nonrigid_synth::SynthParams::default(), progress)
 }
 
-/// Generates the default-sized synthetic benchmark with `seed` into `dir`, with a bar.
-fn generate_synth(dir: &Path, seed: u64, progress: &TrackProgress) -> Result<()> {
-    let params = nonrigid_synth::SynthParams {
-        seed,
-        ..Default::default()
-    };
+/// Generates a synthetic benchmark with `params` into `dir`, with a progress bar.
+fn generate_synth(
+    dir: &Path,
+    params: nonrigid_synth::SynthParams,
+    progress: &TrackProgress,
+) -> Result<()> {
     let total = params.classes * params.per_class;
     timed(progress, "synth", "generate benchmark", total, || {
         nonrigid_synth::generate(&params, dir, |_, _| {
@@ -286,11 +286,16 @@ fn load_reference(
                     d.display()
                 ));
                 // A seed other than the database's, so the reference is never the database.
-                generate_synth(
-                    &d,
-                    nonrigid_synth::SynthParams::default().seed.wrapping_add(1),
-                    progress,
-                )?;
+                // Half the default benchmark's size: enough models per class for the entropy
+                // weights, at half the eigen-solves.
+                let defaults = nonrigid_synth::SynthParams::default();
+                let params = nonrigid_synth::SynthParams {
+                    per_class: 6,
+                    topology_changed: 1,
+                    seed: defaults.seed.wrapping_add(1),
+                    ..defaults
+                };
+                generate_synth(&d, params, progress)?;
             }
             d
         }
