@@ -291,20 +291,19 @@ impl Family for CompactBofHks {
                     x.rows()
                 ));
             }
-            ctx.progress
-                .start_stage(&format!("CompactBoFHKS {d}D vocabulary"), 1);
-            let km = KMeans::fit(
-                &x,
-                &KMeansParams {
-                    k: v,
-                    restarts: p.restarts,
-                    seed: ctx.seed,
-                    ..KMeansParams::default()
-                },
-            )
-            .map_err(|e| MethodError::Failed(format!("CompactBoFHKS {d}D k-means: {e}")))?;
-            ctx.progress.tick();
-            ctx.progress.finish_stage();
+            let km = ctx
+                .one_step(&format!("CompactBoFHKS {d}D vocabulary"), || {
+                    KMeans::fit(
+                        &x,
+                        &KMeansParams {
+                            k: v,
+                            restarts: p.restarts,
+                            seed: ctx.seed,
+                            ..KMeansParams::default()
+                        },
+                    )
+                })
+                .map_err(|e| MethodError::Failed(format!("CompactBoFHKS {d}D k-means: {e}")))?;
             books.push(km.centroids);
         }
         let total_fp = fp_descs

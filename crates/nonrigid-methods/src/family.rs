@@ -115,6 +115,15 @@ impl<'a> Context<'a> {
         Ok(v)
     }
 
+    /// Runs `f` as a one-step progress stage (a database-level fit such as a codebook).
+    pub fn one_step<T>(&self, stage: &str, f: impl FnOnce() -> T) -> T {
+        self.progress.start_stage(stage, 1);
+        let out = f();
+        self.progress.tick();
+        self.progress.finish_stage();
+        out
+    }
+
     /// Maps `f` over the shapes in parallel inside a progress stage, stopping at the first error.
     pub fn per_shape<T, F>(
         &self,

@@ -251,12 +251,9 @@ impl Family for Fvf {
                 p.k,
                 ctx.seed
             );
-            ctx.progress
-                .start_stage(&format!("FVF {} dictionary", sig.tag()), 1);
-            let gmms: Vec<Gmm> =
-                ctx.cached("fvf-gmm", &key, || fit_layers(&samples, dim, p, ctx.seed))?;
-            ctx.progress.tick();
-            ctx.progress.finish_stage();
+            let gmms: Vec<Gmm> = ctx.one_step(&format!("FVF {} dictionary", sig.tag()), || {
+                ctx.cached("fvf-gmm", &key, || fit_layers(&samples, dim, p, ctx.seed))
+            })?;
             models.push(gmms);
             trained.push(samples.len() / dim.max(1));
         }

@@ -52,14 +52,11 @@
 
 use crate::family::{Context, Dissimilarity, Family, MethodError, RunResult, ShapeSet};
 use crate::spectral_common::{shared_eigenpairs, spectral_options, SPECTRAL_K};
-use crate::sv_lsf::shape_seed;
+use crate::sv_lsf::{pick, shape_seed};
 use nonrigid_encode::kmeans::{KMeans, KMeansParams};
 use nonrigid_encode::{normalize, Features};
 use nonrigid_spectral::signatures::{sgws, SgwsParams};
 use nonrigid_spectral::EigenPairs;
-use rand::seq::index::sample as sample_indices;
-use rand::SeedableRng;
-use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 use std::ops::Range;
 use std::sync::Arc;
@@ -318,16 +315,6 @@ fn failed(stage: &'static str) -> impl Fn(nonrigid_encode::EncodeError) -> Metho
     move |e| MethodError::Failed(format!("sg {stage}: {e}"))
 }
 
-/// `n` row indices out of `0..total` (all when `n >= total`), seeded, in increasing order.
-fn pick(total: usize, n: usize, seed: u64) -> Vec<usize> {
-    if n >= total {
-        return (0..total).collect();
-    }
-    let mut v = sample_indices(&mut ChaCha8Rng::seed_from_u64(seed), total, n).into_vec();
-    v.sort_unstable();
-    v
-}
-
 impl Sg {
     /// Pyramid levels `1, 2, ..., 2^(pyramid_levels - 1)`.
     pub fn levels(&self) -> Vec<usize> {
@@ -393,21 +380,20 @@ impl Sg {
         }
         let train = Features::new(data, dim).map_err(failed("k-means sample"))?;
         let k = p.vocabulary.min(train.rows()).max(1);
-        ctx.progress.start_stage("sg: vocabulary", 1);
-        let km = KMeans::fit(
-            &train,
-            &KMeansParams {
-                k,
-                iterations: p.kmeans_iterations,
-                restarts: p.kmeans_restarts,
-                seed: ctx.seed,
-                ..KMeansParams::default()
-            },
-        )
-        .map_err(failed("k-means"));
-        ctx.progress.tick();
-        ctx.progress.finish_stage();
-        let km = km?;
+        let km = ctx
+            .one_step("sg: vocabulary", || {
+                KMeans::fit(
+                    &train,
+                    &KMeansParams {
+                        k,
+                        iterations: p.kmeans_iterations,
+                        restarts: p.kmeans_restarts,
+                        seed: ctx.seed,
+                        ..KMeansParams::default()
+                    },
+                )
+            })
+            .map_err(failed("k-means"))?;
         let mut notes = vec![format!(
             "vocabulary K = {k} (asked {}) fitted on {} SGWS rows; eigenpairs used {}..{}",
             p.vocabulary,

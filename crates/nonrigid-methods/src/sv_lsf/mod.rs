@@ -304,7 +304,7 @@ fn failed(stage: &str) -> impl Fn(nonrigid_encode::EncodeError) -> MethodError +
 }
 
 /// `n` row indices out of `0..total` (all when `n >= total`), seeded, in increasing order.
-fn pick(total: usize, n: usize, seed: u64) -> Vec<usize> {
+pub(crate) fn pick(total: usize, n: usize, seed: u64) -> Vec<usize> {
     if n >= total {
         return (0..total).collect();
     }
@@ -400,21 +400,20 @@ impl SvLsf {
             .gmm_k
             .min(gmm_rows / p.min_rows_per_component.max(1))
             .max(1);
-        ctx.progress.start_stage("sv-lsf: GMM", 1);
-        let gmm = Gmm::fit(
-            &gmm_train,
-            &GmmParams {
-                k,
-                max_iter: p.gmm_iterations,
-                kmeans_iterations: p.kmeans_iterations,
-                seed: ctx.seed,
-                ..GmmParams::default()
-            },
-        )
-        .map_err(failed("GMM fit"));
-        ctx.progress.tick();
-        ctx.progress.finish_stage();
-        let gmm = gmm?;
+        let gmm = ctx
+            .one_step("sv-lsf: GMM", || {
+                Gmm::fit(
+                    &gmm_train,
+                    &GmmParams {
+                        k,
+                        max_iter: p.gmm_iterations,
+                        kmeans_iterations: p.kmeans_iterations,
+                        seed: ctx.seed,
+                        ..GmmParams::default()
+                    },
+                )
+            })
+            .map_err(failed("GMM fit"))?;
         drop(gmm_train);
 
         // 4. Soft super vectors, shape by shape (each shape's LSF-64 is freed once encoded).
@@ -504,13 +503,12 @@ impl Family for SvLsf {
                 vec![Vec::new(); n]
             } else {
                 let x = Features::from_rows(&svs).map_err(failed("KPCA input"))?;
-                ctx.progress.start_stage("sv-lsf: KPCA", 1);
-                let y = KernelPca::fit(&x, q, Kernel::Linear)
-                    .and_then(|k| k.transform(&x))
-                    .map_err(failed("KPCA"));
-                ctx.progress.tick();
-                ctx.progress.finish_stage();
-                y?.iter_rows().map(|r| r.to_vec()).collect()
+                let y = ctx
+                    .one_step("sv-lsf: KPCA", || {
+                        KernelPca::fit(&x, q, Kernel::Linear).and_then(|k| k.transform(&x))
+                    })
+                    .map_err(failed("KPCA"))?;
+                y.iter_rows().map(|r| r.to_vec()).collect()
             };
             let mut kn = notes.clone();
             if q < self.params.kpca_dim {
