@@ -490,22 +490,35 @@ pub fn describe(
         all.push(m);
     }
     let shapes = ShapeSet::new(all);
+    let (result, _) = compute_one(run, &runs, &shapes, cache, seed, &progress)?;
+    Ok(result.descriptors[first..].to_vec())
+}
+
+/// Computes the single run `run` (resolved as `runs`) on `shapes`, with the default reference
+/// benchmark where the run needs one; returns the result and its family's id.
+fn compute_one(
+    run: &str,
+    runs: &[&'static str],
+    shapes: &ShapeSet,
+    cache: &DiskCache,
+    seed: u64,
+    progress: &TrackProgress,
+) -> Result<(RunResult, String)> {
     let ref_opts = TrackOptions {
         seed,
         ..TrackOptions::default()
     };
-    let reference = load_reference(&runs, &ref_opts, &progress)?;
+    let reference = load_reference(runs, &ref_opts, progress)?;
     let ctx = Context {
         cache,
         seed,
-        progress: &progress,
+        progress,
         reference: reference.as_ref().map(|(s, c)| (s, c.as_slice())),
     };
-    let mut computed = compute_all(&runs, &shapes, &ctx, &progress)?;
-    let (result, ..) = computed
+    let (result, family, ..) = compute_all(runs, shapes, &ctx, progress)?
         .pop()
         .ok_or_else(|| TrackError::NotImplemented(run.to_string()))?;
-    Ok(result.descriptors[first..].to_vec())
+    Ok((result, family))
 }
 
 /// One run's dissimilarity matrix on a database, written to `out` (SHREC text); bad meshes
@@ -523,21 +536,7 @@ pub fn matrix(
     let progress = TrackProgress::new(quiet);
     let (mut ds, _) = Dataset::load(db, false)?;
     let (shapes, _, _) = load_validated(&mut ds, skip_bad, &progress)?;
-    let ref_opts = TrackOptions {
-        seed,
-        ..TrackOptions::default()
-    };
-    let reference = load_reference(&runs, &ref_opts, &progress)?;
-    let ctx = Context {
-        cache,
-        seed,
-        progress: &progress,
-        reference: reference.as_ref().map(|(s, c)| (s, c.as_slice())),
-    };
-    let mut computed = compute_all(&runs, &shapes, &ctx, &progress)?;
-    let (result, family, ..) = computed
-        .pop()
-        .ok_or_else(|| TrackError::NotImplemented(run.to_string()))?;
+    let (result, family) = compute_one(run, &runs, &shapes, cache, seed, &progress)?;
     let m = DistMatrix::new(shapes.len(), result.matrix()).map_err(|e| TrackError::Method {
         family,
         source: nonrigid_methods::MethodError::Failed(format!("run {run}: {e}")),
