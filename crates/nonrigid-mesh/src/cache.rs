@@ -62,6 +62,11 @@ impl DiskCache {
         (stored_key == key).then_some(value)
     }
 
+    /// Whether an entry for `key` exists (without reading it; a corrupt entry still counts).
+    pub fn contains(&self, kind: &str, key: &str) -> bool {
+        self.path_for(kind, key).is_some_and(|p| p.is_file())
+    }
+
     /// Stores the value for `key` (atomically). Errors are returned, not swallowed.
     pub fn put<T: Serialize>(&self, kind: &str, key: &str, value: &T) -> std::io::Result<()> {
         let Some(path) = self.path_for(kind, key) else {
@@ -108,6 +113,9 @@ mod tests {
         assert_eq!(calls, 1);
         // Another key is another entry.
         assert!(cache.get::<Vec<f64>>("t", "mesh=abc;k=4").is_none());
+        assert!(cache.contains("t", "mesh=abc;k=3"));
+        assert!(!cache.contains("t", "mesh=abc;k=4"));
+        assert!(!DiskCache::disabled().contains("t", "mesh=abc;k=3"));
     }
 
     #[test]

@@ -308,6 +308,44 @@ mod pipeline {
     }
 
     #[test]
+    fn cached_reruns_give_identical_descriptors() {
+        let (set, _) = shapes();
+        let want = run(SvLsfParams::small(), &set, 5);
+        let dir = tempfile::tempdir().unwrap();
+        let cache = DiskCache::new(dir.path());
+        let cached_run = || {
+            SvLsf {
+                params: SvLsfParams::small(),
+            }
+            .compute(&set, &[RUN_SV, RUN_KPCA], &Context::plain(&cache, 5))
+            .unwrap()
+        };
+        let first = cached_run();
+        let count = |kind: &str| match std::fs::read_dir(dir.path().join(kind)) {
+            Ok(d) => d.count(),
+            Err(_) => 0,
+        };
+        assert_eq!(count("sv-lsf-pca"), 1);
+        assert_eq!(count("sv-lsf-gmm"), 1);
+        assert_eq!(count("sv-lsf-lsf64"), set.len());
+        assert_eq!(count("sv-lsf-sv"), set.len());
+        // Every super vector cached: the LSF-64 entries are not needed any more.
+        std::fs::remove_dir_all(dir.path().join("sv-lsf-lsf64")).unwrap();
+        let second = cached_run();
+        assert_eq!(count("sv-lsf-lsf64"), 0);
+        // One super vector lost (as after a kill during encoding): recomputed, same bytes.
+        let sv_dir = dir.path().join("sv-lsf-sv");
+        let one = std::fs::read_dir(&sv_dir).unwrap().next().unwrap().unwrap();
+        std::fs::remove_file(one.path()).unwrap();
+        let third = cached_run();
+        for k in 0..2 {
+            assert_eq!(want[k].descriptors, first[k].descriptors, "{}", want[k].name);
+            assert_eq!(want[k].descriptors, second[k].descriptors, "{}", want[k].name);
+            assert_eq!(want[k].descriptors, third[k].descriptors, "{}", want[k].name);
+        }
+    }
+
+    #[test]
     fn nearest_neighbour_is_the_same_primitive() {
         let (set, class) = shapes();
         for r in run(SvLsfParams::small(), &set, 3) {

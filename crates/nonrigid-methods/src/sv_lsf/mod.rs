@@ -62,12 +62,14 @@
 //! vertices, K = 256: SV-LSF NN/FT/ST/DCG 0.9661/0.9051/0.9610/0.9649 with 2,000 pairs against
 //! 0.9492/0.8992/0.9729/0.9598 with 1,000), so it stays 2,000.
 //!
-//! **Caching.** Nothing is cached: a shape's LSF-625 is 5,000 x 625 f32 (12.5 MB, 15 GB for
-//! 1,200 shapes), too much disk for a per-mesh cache (the read-back time was not measured). The
-//! PCA sample is therefore recomputed for the few SOIs it needs (a seeded subset; an SOI's LSF
-//! depends only on the shape seed, so they are exactly the rows of the full pass), and the
-//! LSF-64 of all shapes are held in memory (N x 5,000 x 64 f32: 1.5 GB at 1,200 shapes) until
-//! each shape is encoded.
+//! **Caching.** A shape's LSF-625 is 5,000 x 625 f32 (12.5 MB, 15 GB for 1,200 shapes), too
+//! much for a per-mesh cache, so the PCA sample is recomputed for the few SOIs it needs (a
+//! seeded subset; an SOI's LSF depends only on the shape seed, so they are exactly the rows of
+//! the full pass). What is cached, so that a killed run resumes: the PCA and the GMM (keyed by
+//! the parameters, the seed and a digest of the database's content hashes), each shape's
+//! LSF-64 (5,000 x 64 f32, 1.3 MB) and each shape's super vector (260 KB). A rerun with every
+//! super vector cached reads only those. Otherwise the LSF-64 of all shapes are held in memory
+//! (1.5 GB at 1,200 shapes) until each shape is encoded.
 //!
 //! **Seeds.** Each shape's sampling, radii and pair sampling use [`shape_seed`] (the run seed
 //! and the mesh's content hash), each SOI its own ChaCha stream, so results do not depend on
@@ -362,61 +364,93 @@ impl SvLsf {
             .collect();
         let bad = |index: usize| move |reason: String| MethodError::BadMesh { index, reason };
 
+        // Database-level fits depend on every shape and the parameters: one digest keys them.
+        let fit_key = format!(
+            "sv-lsf-v1;{p:?};seed={};db={}",
+            ctx.seed,
+            blake3::hash(shapes.hashes.join(",").as_bytes()).to_hex()
+        );
+        let q = p.pca_dim.min(LSF_DIM);
+
         // 1. PCA on a sample of SOIs: an SOI's LSF depends only on the shape seed, so the
         // sampled rows are exactly those the full pass recomputes below.
-        let per_shape = p.pca_samples.div_ceil(n).clamp(1, np);
-        let pca_parts = ctx.per_shape("sv-lsf: PCA sample", shapes, |i, mesh, _| {
-            let pts = oriented_points(mesh, np, seeds[i]).map_err(bad(i))?;
-            let ex = LsfExtractor::new(&pts, &p.lsf, seeds[i]);
-            Ok(lsf_rows(&ex, &pick(np, per_shape, seeds[i] ^ 0x9ca)))
+        let (pca, pca_rows): (Pca, usize) = ctx.cached("sv-lsf-pca", &fit_key, || {
+            let per_shape = p.pca_samples.div_ceil(n).clamp(1, np);
+            let pca_parts = ctx.per_shape("sv-lsf: PCA sample", shapes, |i, mesh, _| {
+                let pts = oriented_points(mesh, np, seeds[i]).map_err(bad(i))?;
+                let ex = LsfExtractor::new(&pts, &p.lsf, seeds[i]);
+                Ok(lsf_rows(&ex, &pick(np, per_shape, seeds[i] ^ 0x9ca)))
+            })?;
+            let mut data = Vec::with_capacity(pca_parts.iter().map(|f| f.data.len()).sum());
+            for f in pca_parts {
+                data.extend_from_slice(&f.data);
+            }
+            let pca_train = Features::new(data, LSF_DIM).map_err(failed("PCA sample"))?;
+            let pca = Pca::fit(&pca_train, q, false).map_err(failed("PCA fit"))?;
+            Ok((pca, pca_train.rows()))
         })?;
-        let mut data = Vec::with_capacity(pca_parts.iter().map(|f| f.data.len()).sum());
-        for f in pca_parts {
-            data.extend_from_slice(&f.data);
-        }
-        let pca_train = Features::new(data, LSF_DIM).map_err(failed("PCA sample"))?;
-        let q = p.pca_dim.min(LSF_DIM);
-        let pca = Pca::fit(&pca_train, q, false).map_err(failed("PCA fit"))?;
-        let pca_rows = pca_train.rows();
-        drop(pca_train);
+        let sv_key = |hash: &str| format!("{hash};{fit_key}");
+        let cached_gmm: Option<(Gmm, usize)> = ctx.cache.get("sv-lsf-gmm", &fit_key);
+        let all_encoded = cached_gmm.is_some()
+            && shapes
+                .hashes
+                .iter()
+                .all(|h| ctx.cache.contains("sv-lsf-sv", &sv_key(h)));
 
-        // 2. LSF-64 of every SOI, kept per shape (N x Np x 64 f32: 1.5 GB at 1,200 x 5,000).
+        // 2. LSF-64 of every SOI (cached per shape, 1.3 MB each), held in memory until encoded
+        // (N x Np x 64 f32: 1.5 GB at 1,200 x 5,000). Skipped when every super vector is cached.
         let proj = SparseProjector::new(&pca)?;
-        let lsf64 = ctx.per_shape("sv-lsf: LSF", shapes, |i, mesh, _| {
-            shape_lsf_projected(mesh, &p.lsf, seeds[i], &proj).map_err(bad(i))
-        })?;
+        let lsf64_of = |i: usize| -> Result<Features, MethodError> {
+            ctx.cached("sv-lsf-lsf64", &sv_key(&shapes.hashes[i]), || {
+                shape_lsf_projected(&shapes.meshes[i], &p.lsf, seeds[i], &proj).map_err(bad(i))
+            })
+        };
+        let lsf64: Vec<Option<Features>> = if all_encoded {
+            vec![None; n]
+        } else {
+            ctx.per_shape("sv-lsf: LSF", shapes, |i, _, _| lsf64_of(i).map(Some))?
+        };
 
         // 3. GMM on rows sampled evenly over the shapes.
-        let per_shape = p.gmm_samples.div_ceil(n).clamp(1, np);
-        let mut data = Vec::with_capacity(n * per_shape * q);
-        for (i, f) in lsf64.iter().enumerate() {
-            for r in pick(f.rows(), per_shape, seeds[i] ^ 0x6e3) {
-                data.extend_from_slice(f.row(r));
+        let (gmm, gmm_rows) = match cached_gmm {
+            Some(g) => g,
+            None => {
+                let per_shape = p.gmm_samples.div_ceil(n).clamp(1, np);
+                let mut data = Vec::with_capacity(n * per_shape * q);
+                for (i, f) in lsf64.iter().enumerate() {
+                    let f = f.as_ref().expect("LSF-64 computed when the GMM is not cached");
+                    for r in pick(f.rows(), per_shape, seeds[i] ^ 0x6e3) {
+                        data.extend_from_slice(f.row(r));
+                    }
+                }
+                let gmm_train = Features::new(data, q).map_err(failed("GMM sample"))?;
+                let gmm_rows = gmm_train.rows();
+                let k = p
+                    .gmm_k
+                    .min(gmm_rows / p.min_rows_per_component.max(1))
+                    .max(1);
+                let gmm = ctx
+                    .one_step("sv-lsf: GMM", || {
+                        Gmm::fit(
+                            &gmm_train,
+                            &GmmParams {
+                                k,
+                                max_iter: p.gmm_iterations,
+                                kmeans_iterations: p.kmeans_iterations,
+                                seed: ctx.seed,
+                                ..GmmParams::default()
+                            },
+                        )
+                    })
+                    .map_err(failed("GMM fit"))?;
+                ctx.cache.put("sv-lsf-gmm", &fit_key, &(&gmm, gmm_rows))?;
+                (gmm, gmm_rows)
             }
-        }
-        let gmm_train = Features::new(data, q).map_err(failed("GMM sample"))?;
-        let gmm_rows = gmm_train.rows();
-        let k = p
-            .gmm_k
-            .min(gmm_rows / p.min_rows_per_component.max(1))
-            .max(1);
-        let gmm = ctx
-            .one_step("sv-lsf: GMM", || {
-                Gmm::fit(
-                    &gmm_train,
-                    &GmmParams {
-                        k,
-                        max_iter: p.gmm_iterations,
-                        kmeans_iterations: p.kmeans_iterations,
-                        seed: ctx.seed,
-                        ..GmmParams::default()
-                    },
-                )
-            })
-            .map_err(failed("GMM fit"))?;
-        drop(gmm_train);
+        };
+        let k = gmm.weights.len();
 
-        // 4. Soft super vectors, shape by shape (each shape's LSF-64 is freed once encoded).
+        // 4. Soft super vectors, shape by shape (cached; each shape's LSF-64 is freed once
+        // encoded).
         let svp = SuperVectorParams {
             power: Some(p.power),
             l2: true,
@@ -425,8 +459,16 @@ impl SvLsf {
         ctx.progress.start_stage("sv-lsf: super vectors", n);
         let svs: Result<Vec<Vec<f32>>, MethodError> = lsf64
             .into_par_iter()
-            .map(|f| {
-                let r = supervector::encode(&gmm, &f, &svp).map_err(failed("super vector"));
+            .enumerate()
+            .map(|(i, f)| {
+                let r = ctx.cached("sv-lsf-sv", &sv_key(&shapes.hashes[i]), || {
+                    // Only when a cached entry went missing after the check above.
+                    let f = match f {
+                        Some(f) => f,
+                        None => lsf64_of(i)?,
+                    };
+                    supervector::encode(&gmm, &f, &svp).map_err(failed("super vector"))
+                });
                 ctx.progress.tick();
                 r
             })
