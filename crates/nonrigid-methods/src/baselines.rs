@@ -150,16 +150,25 @@ fn bad_mesh(index: usize, e: MethodError) -> MethodError {
 pub struct ShapeDnaParams {
     /// Nonzero eigenvalues kept.
     pub count: usize,
-    /// The eigensolver's options; `k = 300` by default so that the eigenpairs are the cached
-    /// ones the spectral runs (CompactBoFHKS, FVF) use, computed once per mesh.
+    /// The eigensolver's options when ShapeDNA solves on its own: `count + 8` pairs, a third
+    /// of the cost of the spectral runs' 300 (1.4 s against 4.5 s of CPU at 10K vertices).
     pub eigen: nonrigid_spectral::EigenOptions,
+    /// The spectral runs' shared options (`k = 300`): when their entry for a mesh is already in
+    /// the cache (CompactBoFHKS, FVF, Lai et al. or SG ran first), its eigenvalues are used
+    /// instead of a second solve. Both converge to the same relative residual (1e-8), so the
+    /// eigenvalues agree to about 1e-14 (squared residual), far below f32 rounding of the
+    /// descriptor.
+    pub shared: Option<nonrigid_spectral::EigenOptions>,
 }
 
 impl Default for ShapeDnaParams {
     fn default() -> Self {
         ShapeDnaParams {
             count: 100,
-            eigen: nonrigid_spectral::EigenOptions::with_k(300),
+            eigen: nonrigid_spectral::EigenOptions::with_k(108),
+            shared: Some(crate::spectral_common::spectral_options(
+                crate::spectral_common::SPECTRAL_K,
+            )),
         }
     }
 }
@@ -173,8 +182,18 @@ pub fn shape_dna_descriptor(
     let mut opts = params.eigen.clone();
     // Enough pairs for `count` nonzero ones on a mesh of a few components.
     opts.k = opts.k.max(params.count + 8);
-    let pairs = nonrigid_spectral::eigen::eigenpairs_cached(mesh, &opts, cache)
-        .map_err(|e| MethodError::Failed(format!("eigenpairs: {e}")))?;
+    let shared = params.shared.as_ref().and_then(|s| {
+        let key = format!("{}|cotangent|{}", mesh.content_hash(), s.cache_key());
+        cache
+            .contains("eigen", &key)
+            .then(|| cache.get::<nonrigid_spectral::EigenPairs>("eigen", &key))
+            .flatten()
+    });
+    let pairs = match shared {
+        Some(p) => p,
+        None => nonrigid_spectral::eigen::eigenpairs_cached(mesh, &opts, cache)
+            .map_err(|e| MethodError::Failed(format!("eigenpairs: {e}")))?,
+    };
     let dna = nonrigid_spectral::signatures::shape_dna(&pairs, mesh.total_area(), params.count);
     if dna.is_empty() {
         return Err(MethodError::Failed("no nonzero eigenvalue".into()));
@@ -200,10 +219,11 @@ impl Family for ShapeDna {
 
     fn params(&self) -> String {
         format!(
-            "first {} nonzero cotangent Laplace-Beltrami eigenvalues (of {} computed) times \
-             the area, L2 over the common length",
+            "first {} nonzero cotangent Laplace-Beltrami eigenvalues (of {} computed, or of the \
+             spectral runs' cached {}) times the area, L2 over the common length",
             self.params.count,
-            self.params.eigen.k.max(self.params.count + 8)
+            self.params.eigen.k.max(self.params.count + 8),
+            self.params.shared.as_ref().map_or(0, |s| s.k)
         )
     }
 
@@ -216,7 +236,7 @@ impl Family for ShapeDna {
         let p = &self.params;
         let descs = ctx.per_shape("eigenvalues", shapes, |i, mesh, hash| {
             let key = format!(
-                "shape-dna-v1;mesh={hash};count={};eigen={}",
+                "shape-dna-v2;mesh={hash};count={};eigen={}",
                 p.count,
                 p.eigen.cache_key()
             );
@@ -330,6 +350,29 @@ mod tests {
             .unwrap();
         assert_eq!(r.len(), 1);
         assert_eq!(r[0].notes.len(), 1);
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    #[test]
+    fn shape_dna_from_the_shared_pairs_equals_its_own_solve() {
+        let dir = tempfile_dir();
+        let cache = DiskCache::new(&dir);
+        let m = nonrigid_mesh::primitives::torus(1.0, 0.4, 40, 16); // 640 vertices
+        let p = ShapeDnaParams::default();
+        let own = shape_dna_descriptor(&m, &p, &cache).unwrap();
+        let shared = p.shared.clone().unwrap();
+        assert!(shared.k > p.eigen.k);
+        // Only the own k = 108 entry exists so far.
+        let shared_key = format!("{}|cotangent|{}", m.content_hash(), shared.cache_key());
+        assert!(!cache.contains("eigen", &shared_key));
+        nonrigid_spectral::eigen::eigenpairs_cached(&m, &shared, &cache).unwrap();
+        assert!(cache.contains("eigen", &shared_key));
+        let reused = shape_dna_descriptor(&m, &p, &cache).unwrap();
+        assert_eq!(own.len(), 100);
+        assert_eq!(reused.len(), 100);
+        for (x, y) in own.iter().zip(&reused) {
+            assert!((x - y).abs() <= 1e-6 * x.abs(), "{x} vs {y}");
+        }
         let _ = std::fs::remove_dir_all(&dir);
     }
 
