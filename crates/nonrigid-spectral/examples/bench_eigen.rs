@@ -4,6 +4,8 @@
 //! little-endian files under `--out` for `benches/scipy_eigsh.py`, which solves the same problem
 //! with scipy's `eigsh(L, k, M=M, sigma=-0.01)` and compares.
 //!
+//! `--mesh FILE` solves a mesh file instead of the torus.
+//!
 //! ```text
 //! cargo run --release -p nonrigid-spectral --example bench_eigen -- --n 10000 --k 100,300 --out /tmp/eig10k
 //! python3 crates/nonrigid-spectral/benches/scipy_eigsh.py /tmp/eig10k
@@ -41,6 +43,23 @@ fn irregular_torus(n: usize, seed: u64) -> TriMesh {
     m
 }
 
+/// Process CPU time (user + system) in seconds from `/proc/self/stat` (Linux; NaN elsewhere),
+/// so a solve's CPU cost is visible next to its wall time on a shared machine.
+fn cpu_seconds() -> f64 {
+    let Ok(stat) = std::fs::read_to_string("/proc/self/stat") else {
+        return f64::NAN;
+    };
+    // Fields after the parenthesised command name; utime and stime are the 12th and 13th.
+    let rest = stat.rsplit(')').next().unwrap_or("");
+    let f: Vec<&str> = rest.split_whitespace().collect();
+    let ticks = |i: usize| {
+        f.get(i)
+            .and_then(|s| s.parse::<f64>().ok())
+            .unwrap_or(f64::NAN)
+    };
+    (ticks(11) + ticks(12)) / 100.0
+}
+
 fn write_raw<T: Copy>(path: &std::path::Path, data: &[T], to_bytes: impl Fn(T) -> [u8; 8]) {
     let mut f = std::io::BufWriter::new(std::fs::File::create(path).expect("create"));
     for &x in data {
@@ -52,6 +71,7 @@ fn main() {
     let mut n = 10_000usize;
     let mut ks = vec![100usize, 300];
     let mut out: Option<std::path::PathBuf> = None;
+    let mut mesh_path: Option<std::path::PathBuf> = None;
     let mut opts = EigenOptions::default();
     let args: Vec<String> = std::env::args().skip(1).collect();
     let mut i = 0;
@@ -61,13 +81,19 @@ fn main() {
             "--n" => n = v.parse().expect("--n"),
             "--k" => ks = v.split(',').map(|s| s.parse().expect("--k")).collect(),
             "--out" => out = Some(v.into()),
+            "--mesh" => mesh_path = Some(v.into()),
             "--block" => opts.block_size = v.parse().expect("--block"),
             "--basis" => opts.max_basis = v.parse().expect("--basis"),
             other => panic!("unknown argument {other}"),
         }
         i += 2;
     }
-    let mesh = irregular_torus(n, 7);
+    // A mesh file is solved as the pipeline does (default, area-relative shift); the torus has
+    // unit area, so its fixed shift -0.01 is the same thing.
+    let mesh = match &mesh_path {
+        Some(p) => nonrigid_mesh::io::read_mesh(p).expect("read mesh"),
+        None => irregular_torus(n, 7),
+    };
     let t0 = Instant::now();
     let lb = cotangent(&mesh).expect("laplacian");
     println!(
@@ -96,12 +122,14 @@ fn main() {
     }
     for &k in &ks {
         opts.k = k;
-        opts.sigma = Some(-0.01);
+        opts.sigma = mesh_path.is_none().then_some(-0.01);
         let t = Instant::now();
+        let c0 = cpu_seconds();
         let p = smallest_eigenpairs(&lb, &opts).expect("eigensolver");
         let secs = t.elapsed().as_secs_f64();
+        let cpu = cpu_seconds() - c0;
         println!(
-            "rust k={k}: {secs:.3} s, method {}, restarts {}, max residual {:.2e}, lambda_k {:.6}",
+            "rust k={k}: {secs:.3} s wall, {cpu:.2} s cpu, method {}, restarts {}, max residual {:.2e}, lambda_k {:.6}",
             p.method,
             p.restarts,
             p.max_residual,

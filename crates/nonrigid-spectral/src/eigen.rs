@@ -10,9 +10,12 @@
 //! Lanczos step solves for a whole block of right-hand sides.
 //!
 //! The Krylov basis is built by block Lanczos (Golub and Underwood 1977) with full
-//! reorthogonalisation against the whole basis, done twice ("twice is enough", Giraud, Langou and
-//! Rozloznik 2005) as matrix-matrix products, and again per vector when a column loses more than
-//! three digits (the DGKS criterion, Daniel, Gragg, Kaufman and Stewart 1976). A column that
+//! reorthogonalisation: the new block is first projected on the three-term window (previous and
+//! active block, or the whole kept basis after a restart), then once on the whole basis as
+//! matrix-matrix products, a second time only when that pass removed more than `1 - 1/sqrt 2` of
+//! a column ("twice is enough", Giraud, Langou and Rozloznik 2005, with ARPACK's test), and again
+//! per vector when a column loses more than three digits (the DGKS criterion, Daniel, Gragg,
+//! Kaufman and Stewart 1976). A column that
 //! vanishes (an exhausted Krylov space, e.g. on a tiny mesh) is replaced by a random vector. Since
 //! every projection coefficient is kept, the projected matrix `H = V^T M A V` is available exactly
 //! and the restart is the Krylov-Schur form of thick restart (Wu and Simon 2000; Stewart 2001):
@@ -20,6 +23,9 @@
 //! coupling row. Converged Ritz vectors are kept in every restart ("soft locking": they stay in the
 //! basis and keep improving, instead of being deflated, which is cheaper to get right).
 //! Rayleigh-Ritz uses faer's dense self-adjoint eigensolver.
+//!
+//! Between restarts a Rayleigh-Ritz checkpoint is taken only when the convergence rate of the
+//! previous ones predicts all `k` pairs (each costs a dense eigensolve of the basis size).
 //!
 //! Convergence is declared on the *true* residual of each wanted pair,
 //! `||L x - lambda M x|| / (||L x|| + |lambda| ||M x|| + 1e-6 ||L||_1 ||x||)` (Euclidean norms), at
@@ -44,7 +50,11 @@
 //! `3k` (quadratic orthogonalisation cost). Solving the right-hand-side block in two column
 //! halves with sequential kernels was about 3x faster than faer's parallel solve on 8-16 columns,
 //! and the tall-skinny products are split by rows for the same reason. Only block Lanczos was
-//! implemented; LOBPCG and spectrum slicing were not tried.
+//! implemented; LOBPCG and spectrum slicing were not tried. Windowed projection plus one
+//! conditional full pass (instead of two unconditional ones) and gated checkpoints cut the CPU
+//! time at k = 300 by about 1.75x at 3,000 vertices and 1.3x at 10,000, eigenvalues unchanged
+//! to 3e-14 relative; block 16 and basis
+//! `5k/2 + 16` were still best after that (block 24 and 32 needed more restarts).
 
 use crate::{LaplaceBeltrami, SpectralError};
 use faer::dyn_stack::{MemBuffer, MemStack};
@@ -106,9 +116,10 @@ impl EigenOptions {
         }
     }
 
-    /// A stable string naming these options, for cache keys.
+    /// A stable string naming these options, for cache keys. The `vecs-f32` prefix names the
+    /// stored form of [`EigenPairs`] (vectors as f32), so entries written as f64 are never read.
     pub fn cache_key(&self) -> String {
-        format!("{self:?}")
+        format!("vecs-f32|{self:?}")
     }
 }
 
@@ -118,7 +129,9 @@ pub struct EigenPairs {
     /// Eigenvalues, ascending (one zero per connected component).
     pub values: Vec<f64>,
     /// Eigenvectors, `n x k` column-major (`vectors[i * n + v]` is vertex `v` of vector `i`),
-    /// `M`-orthonormal.
+    /// `M`-orthonormal. Serialized as f32 (see [`f32_vectors`]): it halves the cache, and the
+    /// signatures built on the vectors do not need more than seven digits.
+    #[serde(with = "f32_vectors")]
     pub vectors: Vec<f64>,
     /// Number of vertices.
     pub n: usize,
@@ -138,7 +151,34 @@ pub struct EigenPairs {
     pub warnings: Vec<String>,
 }
 
+/// Serde adapter storing a `Vec<f64>` as a sequence of f32 (round to nearest) and reading it
+/// back widened to f64.
+pub mod f32_vectors {
+    use serde::{Deserialize, Deserializer, Serializer};
+
+    /// Writes `v` as f32 values.
+    pub fn serialize<S: Serializer>(v: &[f64], s: S) -> Result<S::Ok, S::Error> {
+        s.collect_seq(v.iter().map(|&x| x as f32))
+    }
+
+    /// Reads f32 values as f64.
+    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<Vec<f64>, D::Error> {
+        Ok(Vec::<f32>::deserialize(d)?
+            .into_iter()
+            .map(f64::from)
+            .collect())
+    }
+}
+
 impl EigenPairs {
+    /// Rounds the vectors to f32 precision in place, i.e. to exactly what a cache read returns,
+    /// so a freshly computed value and a cached one give the same downstream bytes.
+    pub fn round_vectors_to_f32(&mut self) {
+        self.vectors
+            .iter_mut()
+            .for_each(|x| *x = f64::from(*x as f32));
+    }
+
     /// Number of pairs.
     pub fn k(&self) -> usize {
         self.values.len()
@@ -221,7 +261,8 @@ pub fn smallest_eigenpairs(
 }
 
 /// Eigenpairs from the cache, or computed (cotangent operator) and stored. The key is the mesh's
-/// content hash plus the options.
+/// content hash plus the options. The vectors come back at f32 precision either way (see
+/// [`EigenPairs::round_vectors_to_f32`]), so a cold and a warm run agree.
 pub fn eigenpairs_cached(
     mesh: &TriMesh,
     opts: &EigenOptions,
@@ -230,7 +271,9 @@ pub fn eigenpairs_cached(
     let key = format!("{}|cotangent|{}", mesh.content_hash(), opts.cache_key());
     cache.get_or_compute("eigen", &key, || {
         let lb = crate::laplacian::cotangent(mesh)?;
-        smallest_eigenpairs(&lb, opts)
+        let mut p = smallest_eigenpairs(&lb, opts)?;
+        p.round_vectors_to_f32();
+        Ok(p)
     })
 }
 
@@ -361,6 +404,10 @@ fn dense(lb: &LaplaceBeltrami, k: usize) -> Result<EigenPairs, SpectralError> {
 /// Number of per-vector DGKS passes so far (a diagnostic for benchmarks).
 pub static DGKS_COUNT: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
 
+/// Number of second full reorthogonalisation passes so far (a diagnostic for benchmarks).
+pub static SECOND_PASS_COUNT: std::sync::atomic::AtomicUsize =
+    std::sync::atomic::AtomicUsize::new(0);
+
 /// `M`-inner product of two vectors.
 #[inline]
 fn mdot(m: &[f64], a: &[f64], b: &[f64]) -> f64 {
@@ -455,17 +502,19 @@ fn gemm_tn(v: MatRef<'_, f64>, w: MatRef<'_, f64>, mut c: MatMut<'_, f64>) {
     let n = v.nrows();
     let (j, b) = (v.ncols(), w.ncols());
     let chunks: Vec<usize> = (0..n).step_by(ROW_CHUNK).collect();
+    // Computed as `c^T = w^T v` (b x j): then the packed left operand is the small `w^T`
+    // chunk, not the large `v^T`, and `v` is streamed once from memory.
     let partial = chunks
         .par_iter()
         .fold(
-            || Mat::<f64>::zeros(j, b),
+            || Mat::<f64>::zeros(b, j),
             |mut acc, &start| {
                 let len = ROW_CHUNK.min(n - start);
                 matmul(
                     acc.as_mut(),
                     Accum::Add,
-                    v.subrows(start, len).transpose(),
-                    w.subrows(start, len),
+                    w.subrows(start, len).transpose(),
+                    v.subrows(start, len),
                     1.0,
                     Par::Seq,
                 );
@@ -473,13 +522,13 @@ fn gemm_tn(v: MatRef<'_, f64>, w: MatRef<'_, f64>, mut c: MatMut<'_, f64>) {
             },
         )
         .reduce(
-            || Mat::<f64>::zeros(j, b),
+            || Mat::<f64>::zeros(b, j),
             |mut a, b| {
                 a += &b;
                 a
             },
         );
-    c.copy_from(&partial);
+    c.copy_from(partial.transpose());
 }
 
 /// `w -= v c` by row chunks in parallel.
@@ -512,8 +561,16 @@ struct Basis<'a> {
 }
 
 impl Basis<'_> {
-    /// Projects `w` (n x b) twice against `V[:, 0..j]`; returns the summed coefficients (j x b).
-    fn project_block(&self, j: usize, w: MatMut<'_, f64>) -> Mat<f64> {
+    /// Projects `w` (n x b) against `V[:, 0..j]`; returns the summed coefficients (j x b).
+    ///
+    /// In exact arithmetic `w = A v` is orthogonal to everything but the window `V[:, lo..j]`
+    /// (the previous and current blocks, or the whole kept basis right after a restart), so the
+    /// window is projected first: that removes the large components while reading only a few
+    /// columns. One full pass over `V[:, 0..j]` then removes the round-off ones, and a second
+    /// full pass is done only when the first removed more than `1 - 1/sqrt 2` of a column's norm
+    /// (the DGKS test of ARPACK), i.e. when `w` still leaned on old vectors. This reads `V` about
+    /// twice per block instead of four times for two unconditional passes.
+    fn project_block(&self, lo: usize, j: usize, w: MatMut<'_, f64>) -> Mat<f64> {
         let b = w.ncols();
         let n = w.nrows();
         let mut w = w;
@@ -521,20 +578,49 @@ impl Basis<'_> {
         if j == 0 {
             return coef;
         }
-        let vj = self.v.as_ref().subcols(0, j);
         let mut mw = Mat::<f64>::zeros(n, b);
         let mut c = Mat::<f64>::zeros(j, b);
-        for _ in 0..2 {
+        let mass = self.mass;
+        let weigh = |w: MatRef<'_, f64>, mw: &mut Mat<f64>| {
             for col in 0..b {
-                let src = w.as_ref().col(col);
+                let src = w.col(col).try_as_col_major().unwrap().as_slice();
                 let dst = mw.col_as_slice_mut(col);
                 for i in 0..n {
-                    dst[i] = self.mass[i] * src[i];
+                    dst[i] = mass[i] * src[i];
                 }
             }
-            gemm_tn(vj, mw.as_ref(), c.as_mut());
-            gemm_nn_sub(vj, c.as_ref(), w.rb_mut());
-            coef += &c;
+        };
+        let norms = |w: MatRef<'_, f64>| -> Vec<f64> {
+            (0..b)
+                .map(|col| {
+                    let x = w.col(col).try_as_col_major().unwrap().as_slice();
+                    mdot(mass, x, x).sqrt()
+                })
+                .collect()
+        };
+        let mut pass = |lo: usize, w: &mut MatMut<'_, f64>, coef: &mut Mat<f64>| {
+            let vw = self.v.as_ref().subcols(lo, j - lo);
+            let mut cw = c.as_mut().subrows_mut(0, j - lo);
+            weigh(w.as_ref(), &mut mw);
+            gemm_tn(vw, mw.as_ref(), cw.rb_mut());
+            gemm_nn_sub(vw, cw.as_ref(), w.rb_mut());
+            let mut dst = coef.as_mut().subrows_mut(lo, j - lo);
+            dst += cw.as_ref();
+        };
+        if lo > 0 {
+            pass(lo, &mut w, &mut coef);
+        }
+        let before = norms(w.as_ref());
+        pass(0, &mut w, &mut coef);
+        let after = norms(w.as_ref());
+        if lo == 0
+            || before
+                .iter()
+                .zip(&after)
+                .any(|(&bf, &af)| !(af > std::f64::consts::FRAC_1_SQRT_2 * bf))
+        {
+            SECOND_PASS_COUNT.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+            pass(0, &mut w, &mut coef);
         }
         coef
     }
@@ -676,11 +762,34 @@ fn lanczos(
         basis.v.as_mut().subcols_mut(0, b).copy_from(&w);
     }
     let mut known = 0usize;
+    // Columns `0..kept` are the Ritz vectors of the last restart (none at the start).
+    let mut kept = 0usize;
     let mut restarts = 0usize;
     // Rayleigh-Ritz checkpoints between restarts: every `check_every` new columns once the basis
     // holds k + b.
     let check_every = (k / 2).max(b);
     let mut next_check = k + b;
+    // Columns generated so far, and (columns, pairs converged by estimate) at the last two
+    // Rayleigh-Ritz steps: a checkpoint is skipped unless the recent convergence rate says all
+    // `k` may be there, since one costs a dense eigensolve of the basis size (on a 3,000-vertex
+    // mesh at k = 300 the early ones found 61, 117 and 180 pairs and cost a fifth of the time).
+    let mut generated = 0usize;
+    let mut history: Vec<(usize, usize)> = Vec::new();
+    let promising = |history: &[(usize, usize)], generated: usize| -> bool {
+        let Some(&(g1, c1)) = history.last() else {
+            return true;
+        };
+        let rate = match history.len() {
+            1 => c1 as f64 / g1.max(1) as f64,
+            len => {
+                let (g0, c0) = history[len - 2];
+                (c1 as f64 - c0 as f64).max(0.0) / (g1 - g0).max(1) as f64
+            }
+        };
+        // A block of margin: a skipped success only costs the columns up to the restart, whose
+        // Rayleigh-Ritz step then replaces the checkpoint's.
+        c1 as f64 + rate * (generated - g1) as f64 >= (k + b) as f64
+    };
 
     loop {
         // Expand the active block V[:, known..known+b].
@@ -700,7 +809,10 @@ fn lanczos(
             let orig: Vec<f64> = (0..b)
                 .map(|c| mdot(mass, w.col_as_slice(c), w.col_as_slice(c)).sqrt())
                 .collect();
-            let mut coef = basis.project_block(known + b, w.as_mut());
+            // The three-term window: the previous and the active block, or everything kept
+            // when the active block is the residual block of a restart (arrowhead coupling).
+            let lo = if known == kept { 0 } else { known - b };
+            let mut coef = basis.project_block(lo, known + b, w.as_mut());
             let r = basis.orthonormalize_block(known + b, &mut w, &mut coef, &orig, &mut rng);
             h.as_mut()
                 .submatrix_mut(0, known, known + b, b)
@@ -710,11 +822,13 @@ fn lanczos(
                 .copy_from(&r);
             basis.v.as_mut().subcols_mut(known + b, b).copy_from(&w);
             known += b;
+            generated += b;
             t_orth += t0.elapsed().as_secs_f64();
-            if known >= next_check && known + b <= m_max {
+            if known >= next_check && known + b <= m_max && promising(&history, generated) {
                 next_check = known + check_every;
                 let t0 = std::time::Instant::now();
-                let r = try_finish(lb, &basis, &h, known, b, k, sigma, l1, opts)?;
+                let (r, conv) = try_finish(lb, &basis, &h, known, b, k, sigma, l1, opts)?;
+                history.push((generated, conv));
                 if trace {
                     eprintln!(
                         "eigen: check at {known} took {:.3} s (total {:.3}, solve {t_solve:.3}, orth {t_orth:.3}), done {}",
@@ -731,13 +845,16 @@ fn lanczos(
         // Basis full: Rayleigh-Ritz, check, thick restart.
         if trace {
             eprintln!(
-                "eigen: restart {restarts} at {:.3} s (solve {t_solve:.3}, orth {t_orth:.3}, dgks {})",
+                "eigen: restart {restarts} at {:.3} s (solve {t_solve:.3}, orth {t_orth:.3}, dgks {}, second passes {})",
                 t_start.elapsed().as_secs_f64(),
-                DGKS_COUNT.load(std::sync::atomic::Ordering::Relaxed)
+                DGKS_COUNT.load(std::sync::atomic::Ordering::Relaxed),
+                SECOND_PASS_COUNT.load(std::sync::atomic::Ordering::Relaxed)
             );
         }
         let keep = (k + (known - k) / 2).min(known - b).max(k);
-        match restart(lb, &mut basis, &mut h, known, b, k, keep, sigma, l1, opts)? {
+        let (r, conv) = restart(lb, &mut basis, &mut h, known, b, k, keep, sigma, l1, opts)?;
+        history.push((generated, conv));
+        match r {
             Some(done) => return Ok(finish(done, lb, sigma, restarts)),
             None => {
                 restarts += 1;
@@ -754,6 +871,7 @@ fn lanczos(
                     });
                 }
                 known = keep;
+                kept = keep;
                 next_check = known + check_every;
             }
         }
@@ -842,25 +960,29 @@ fn try_finish(
     sigma: f64,
     l1: f64,
     opts: &EigenOptions,
-) -> Result<Option<Done>, SpectralError> {
+) -> Result<(Option<Done>, usize), SpectralError> {
     let (theta, y, est, _) = ritz(basis, h, known, b, k, sigma, lb, l1, false);
+    let conv = est.iter().filter(|&&e| e <= opts.tol).count();
     if theta.len() < k || theta[..k].iter().any(|&t| !(t > 0.0)) {
-        return Ok(None);
+        return Ok((None, conv));
     }
-    if est.iter().any(|&e| !(e <= opts.tol)) {
-        return Ok(None);
+    if conv < k {
+        return Ok((None, conv));
     }
     let x = ritz_vectors(basis, &y, known, k);
     let lam: Vec<f64> = theta[..k].iter().map(|t| sigma + 1.0 / t).collect();
     let res = true_residuals(lb, x.as_ref(), &lam, l1);
     if res.iter().all(|&r| r <= opts.tol) {
-        return Ok(Some(Done {
-            values: lam,
-            x,
-            residuals: res,
-        }));
+        return Ok((
+            Some(Done {
+                values: lam,
+                x,
+                residuals: res,
+            }),
+            conv,
+        ));
     }
-    Ok(None)
+    Ok((None, conv))
 }
 
 /// Rayleigh-Ritz on the full basis, convergence check, and the thick restart keeping `keep`
@@ -877,8 +999,9 @@ fn restart(
     sigma: f64,
     l1: f64,
     opts: &EigenOptions,
-) -> Result<Option<Done>, SpectralError> {
-    let (theta, y, _est, _) = ritz(basis, h, known, b, k, sigma, lb, l1, false);
+) -> Result<(Option<Done>, usize), SpectralError> {
+    let (theta, y, est, _) = ritz(basis, h, known, b, k, sigma, lb, l1, false);
+    let conv = est.iter().filter(|&&e| e <= opts.tol).count();
     if theta.len() < known {
         return Err(SpectralError::DenseEigen(
             "Rayleigh-Ritz eigendecomposition failed".into(),
@@ -889,11 +1012,14 @@ fn restart(
         let lam: Vec<f64> = theta[..k].iter().map(|t| sigma + 1.0 / t).collect();
         let res = true_residuals(lb, xk.as_ref().subcols(0, k), &lam, l1);
         if res.iter().all(|&r| r <= opts.tol) {
-            return Ok(Some(Done {
-                values: lam,
-                x: xk.as_ref().subcols(0, k).to_owned(),
-                residuals: res,
-            }));
+            return Ok((
+                Some(Done {
+                    values: lam,
+                    x: xk.as_ref().subcols(0, k).to_owned(),
+                    residuals: res,
+                }),
+                conv,
+            ));
         }
     }
     // Coupling of the residual block to the kept Ritz vectors.
@@ -918,7 +1044,7 @@ fn restart(
     h.as_mut()
         .submatrix_mut(0, keep, keep, b)
         .copy_from(by.transpose());
-    Ok(None)
+    Ok((None, conv))
 }
 
 fn finish(done: Done, lb: &LaplaceBeltrami, sigma: f64, restarts: usize) -> EigenPairs {
@@ -946,5 +1072,69 @@ fn finish(done: Done, lb: &LaplaceBeltrami, sigma: f64, restarts: usize) -> Eige
         restarts,
         method: "lanczos".into(),
         warnings: Vec::new(),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn lanczos_pairs() -> EigenPairs {
+        let mesh = nonrigid_mesh::primitives::icosphere(3);
+        let lb = crate::laplacian::cotangent(&mesh).unwrap();
+        let opts = EigenOptions {
+            dense_below: 0,
+            ..EigenOptions::with_k(20)
+        };
+        let p = smallest_eigenpairs(&lb, &opts).unwrap();
+        assert_eq!(p.method, "lanczos");
+        p
+    }
+
+    #[test]
+    fn bincode_round_trip_stores_vectors_as_f32_and_values_exactly() {
+        let p = lanczos_pairs();
+        let bytes = bincode::serialize(&p).unwrap();
+        // Vectors at 4 bytes each; the other fields are f64 (plus small headers).
+        let others = 8 * (p.mass.len() + p.values.len() + p.residuals.len());
+        assert!(bytes.len() <= 4 * p.vectors.len() + others + 1024);
+        let q: EigenPairs = bincode::deserialize(&bytes).unwrap();
+        assert_eq!(q.values, p.values);
+        assert_eq!(q.mass, p.mass);
+        assert_eq!(q.residuals, p.residuals);
+        assert_eq!((q.n, q.sigma, q.restarts), (p.n, p.sigma, p.restarts));
+        assert_eq!(q.vectors.len(), p.vectors.len());
+        let mut changed = 0;
+        for (&a, &b) in p.vectors.iter().zip(&q.vectors) {
+            // Round to nearest f32: relative error at most 2^-24 (plus the subnormal spacing).
+            assert!(
+                (a - b).abs() <= a.abs() * 2f64.powi(-24) + 1e-45,
+                "{a} vs {b}"
+            );
+            changed += usize::from(a != b);
+        }
+        assert!(changed > 0, "vectors were not rounded");
+        // Rounding in memory gives exactly what a cache read returns.
+        let mut r = p.clone();
+        r.round_vectors_to_f32();
+        assert_eq!(r, q);
+    }
+
+    #[test]
+    fn cached_pairs_are_identical_cold_and_warm() {
+        let dir = std::env::temp_dir().join(format!("nonrigid-eigen-cache-{}", std::process::id()));
+        let cache = DiskCache::new(dir.clone());
+        let mesh = nonrigid_mesh::primitives::icosphere(2);
+        let opts = EigenOptions::with_k(8);
+        let cold = eigenpairs_cached(&mesh, &opts, &cache).unwrap();
+        let warm = eigenpairs_cached(&mesh, &opts, &cache).unwrap();
+        let _ = std::fs::remove_dir_all(&dir);
+        assert_eq!(cold, warm);
+        assert!(cold.vectors.iter().all(|&x| f64::from(x as f32) == x));
+    }
+
+    #[test]
+    fn cache_key_names_the_f32_format() {
+        assert!(EigenOptions::default().cache_key().starts_with("vecs-f32|"));
     }
 }
