@@ -33,15 +33,10 @@ impl Distance {
     pub fn eval(&self, a: &[f32], b: &[f32]) -> f64 {
         let it = a.iter().zip(b).map(|(&x, &y)| (x as f64, y as f64));
         match self {
-            Distance::L1 => it.map(|(x, y)| (x - y).abs()).sum(),
-            Distance::L2 => it.map(|(x, y)| (x - y) * (x - y)).sum::<f64>().sqrt(),
+            Distance::L1 => lane_sums(a, b, |x, y| [(x - y).abs(), 0.0, 0.0])[0],
+            Distance::L2 => lane_sums(a, b, |x, y| [(x - y) * (x - y), 0.0, 0.0])[0].sqrt(),
             Distance::Cosine => {
-                let (mut ab, mut aa, mut bb) = (0.0, 0.0, 0.0);
-                for (x, y) in it {
-                    ab += x * y;
-                    aa += x * x;
-                    bb += y * y;
-                }
+                let [ab, aa, bb] = lane_sums(a, b, |x, y| [x * y, x * x, y * y]);
                 if aa == 0.0 || bb == 0.0 {
                     1.0
                 } else {
@@ -108,6 +103,37 @@ impl Distance {
     }
 }
 
+/// Three sums of `term(a_i, b_i)` over the common length, in f64, with four independent
+/// accumulators per sum: the compiler keeps strict order within each lane, so this is what lets
+/// it use SIMD on long descriptors (SV-LSF's 65,000 values). Deterministic for given inputs.
+#[inline]
+fn lane_sums(a: &[f32], b: &[f32], term: impl Fn(f64, f64) -> [f64; 3]) -> [f64; 3] {
+    let n = a.len().min(b.len());
+    let (a, b) = (&a[..n], &b[..n]);
+    let mut acc = [[0.0f64; 4]; 3];
+    let (ca, cb) = (a.chunks_exact(4), b.chunks_exact(4));
+    let (ra, rb) = (ca.remainder(), cb.remainder());
+    for (x4, y4) in ca.zip(cb) {
+        for l in 0..4 {
+            let t = term(x4[l] as f64, y4[l] as f64);
+            for (s, v) in acc.iter_mut().zip(t) {
+                s[l] += v;
+            }
+        }
+    }
+    let mut out = [0.0; 3];
+    for (o, s) in out.iter_mut().zip(&acc) {
+        *o = (s[0] + s[1]) + (s[2] + s[3]);
+    }
+    for (&x, &y) in ra.iter().zip(rb) {
+        let t = term(x as f64, y as f64);
+        for (o, v) in out.iter_mut().zip(t) {
+            *o += v;
+        }
+    }
+    out
+}
+
 /// All pairwise distances as a row-major `n x n` matrix: symmetric with a zero diagonal, each
 /// unordered pair evaluated once, rows in parallel.
 pub fn pairwise(descriptors: &[Vec<f32>], d: Distance) -> Vec<f64> {
@@ -165,6 +191,32 @@ mod tests {
         let q = [0.25f32, 0.75];
         let j = 0.25 * (2.0f64).ln() + (-0.25) * (0.5f64 / 0.75).ln();
         assert!(close(Distance::Jeffreys.eval(&p, &q), j));
+    }
+
+    #[test]
+    fn lane_sums_equal_the_plain_sums_on_long_odd_lengths() {
+        let a: Vec<f32> = (0..1003)
+            .map(|i| ((i * 37 % 101) as f32 - 50.0) / 7.0)
+            .collect();
+        let b: Vec<f32> = (0..1003)
+            .map(|i| ((i * 53 % 89) as f32 - 40.0) / 3.0)
+            .collect();
+        let pairs = || a.iter().zip(&b).map(|(&x, &y)| (x as f64, y as f64));
+        let l1: f64 = pairs().map(|(x, y)| (x - y).abs()).sum();
+        let l2: f64 = pairs().map(|(x, y)| (x - y) * (x - y)).sum::<f64>().sqrt();
+        let (ab, aa, bb) = pairs().fold((0.0, 0.0, 0.0), |(p, q, r), (x, y)| {
+            (p + x * y, q + x * x, r + y * y)
+        });
+        let cos = 1.0 - ab / (aa.sqrt() * bb.sqrt());
+        let rel = |got: f64, want: f64| (got - want).abs() <= 1e-12 * want.abs().max(1.0);
+        assert!(rel(Distance::L1.eval(&a, &b), l1));
+        assert!(rel(Distance::L2.eval(&a, &b), l2));
+        assert!(rel(Distance::Cosine.eval(&a, &b), cos));
+        // The shorter length rules; the lanes' tail is included.
+        assert!(rel(
+            Distance::L1.eval(&a[..7], &b),
+            pairs().take(7).map(|(x, y)| (x - y).abs()).sum()
+        ));
     }
 
     #[test]

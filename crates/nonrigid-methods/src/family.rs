@@ -165,16 +165,24 @@ pub struct RunResult {
 }
 
 impl RunResult {
-    /// The N x N dissimilarity matrix, row-major, computed in parallel over rows.
+    /// The N x N dissimilarity matrix, row-major, rows in parallel. Every run's dissimilarity
+    /// is symmetric (each family's tests assert it), so each unordered pair is evaluated once
+    /// and mirrored; the diagonal is evaluated too, so a non-metric shows itself there.
     pub fn matrix(&self) -> Vec<f64> {
         let n = self.descriptors.len();
         let d = &self.descriptors;
+        let upper: Vec<Vec<f64>> = (0..n)
+            .into_par_iter()
+            .map(|i| (i..n).map(|j| (self.dissimilarity)(&d[i], &d[j])).collect())
+            .collect();
         let mut m = vec![0.0; n * n];
-        m.par_chunks_mut(n.max(1)).enumerate().for_each(|(i, row)| {
-            for (j, v) in row.iter_mut().enumerate() {
-                *v = (self.dissimilarity)(&d[i], &d[j]);
+        for (i, row) in upper.into_iter().enumerate() {
+            for (off, v) in row.into_iter().enumerate() {
+                let j = i + off;
+                m[i * n + j] = v;
+                m[j * n + i] = v;
             }
-        });
+        }
         m
     }
 }

@@ -37,7 +37,11 @@ pub fn shared_eigenpairs(
     let key = format!("{hash}|cotangent|{}", opts.cache_key());
     ctx.cached("eigen", &key, || {
         let lb = nonrigid_spectral::laplacian::cotangent(mesh).map_err(|e| bad(index, e))?;
-        nonrigid_spectral::eigen::smallest_eigenpairs(&lb, &opts).map_err(|e| bad(index, e))
+        let mut pairs =
+            nonrigid_spectral::eigen::smallest_eigenpairs(&lb, &opts).map_err(|e| bad(index, e))?;
+        // The cache stores f32 vectors: round now so that a cold run equals a warm one.
+        pairs.round_vectors_to_f32();
+        Ok(pairs)
     })
 }
 
