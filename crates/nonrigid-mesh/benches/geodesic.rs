@@ -3,12 +3,15 @@
 //! `cargo bench -p nonrigid-mesh --bench geodesic`; with `GEODESIC_ONESHOT=1` in the environment
 //! it instead times, on icosphere(5) (10,242 vertices) and icosphere(4) (2,562 vertices, the
 //! size of the small benchmark's meshes), one 1,600-point matrix and 200 single-thread solves,
-//! and exits (the criterion run takes minutes).
+//! and exits (the criterion run takes minutes); `GEODESIC_MESH=FILE` adds the same timings on
+//! that mesh first.
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use nonrigid_mesh::geodesic::GeodesicSolver;
+use nonrigid_mesh::io::read_mesh;
 use nonrigid_mesh::primitives::icosphere;
 use nonrigid_mesh::sample::farthest_point_sampling;
+use nonrigid_mesh::TriMesh;
 use std::hint::black_box;
 
 /// CPU time of the calling thread in seconds (Linux `schedstat`), robust to a loaded machine
@@ -26,12 +29,11 @@ fn process_cpu() -> Option<f64> {
     Some(ticks / 100.0)
 }
 
-/// One timing of each kind, printed to stderr.
-fn oneshot(subdivisions: u32) {
-    let mesh = icosphere(subdivisions);
-    let points = farthest_point_sampling(&mesh, 1600, 0);
+/// One timing of each kind on `mesh`, printed to stderr.
+fn oneshot(name: &str, mesh: &TriMesh) {
+    let points = farthest_point_sampling(mesh, 1600, 0);
     let t = std::time::Instant::now();
-    let solver = GeodesicSolver::new(&mesh);
+    let solver = GeodesicSolver::new(mesh);
     let built = t.elapsed();
     let (t, c0) = (std::time::Instant::now(), process_cpu());
     let m = solver.matrix(&points);
@@ -45,7 +47,7 @@ fn oneshot(subdivisions: u32) {
     let single = t.elapsed() / 200;
     let single_cpu = c0.zip(thread_cpu()).map(|(a, b)| (b - a) / 200.0 * 1e3);
     eprintln!(
-        "icosphere({subdivisions}) {} vertices: new {built:?}; matrix 1600: {wall:?} wall, \
+        "{name} {} vertices: new {built:?}; matrix 1600: {wall:?} wall, \
          {matrix_cpu:?} s CPU (checksum {:.6}); single solve: {single:?} wall, {single_cpu:?} ms CPU",
         mesh.num_vertices(),
         m.iter().sum::<f64>(),
@@ -54,8 +56,12 @@ fn oneshot(subdivisions: u32) {
 
 fn bench(c: &mut Criterion) {
     if std::env::var_os("GEODESIC_ONESHOT").is_some() {
-        oneshot(5);
-        oneshot(4);
+        if let Some(path) = std::env::var_os("GEODESIC_MESH") {
+            let mesh = read_mesh(std::path::Path::new(&path)).expect("GEODESIC_MESH");
+            oneshot(&path.to_string_lossy(), &mesh);
+        }
+        oneshot("icosphere(5)", &icosphere(5));
+        oneshot("icosphere(4)", &icosphere(4));
         return;
     }
     let mesh = icosphere(5);

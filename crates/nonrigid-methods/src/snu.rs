@@ -8,7 +8,11 @@
 //!    has fewer), seeded;
 //! 2. all pairwise geodesic distances between them by fast marching on the mesh
 //!    ([`nonrigid_mesh::geodesic`]; graph Dijkstra overestimates by up to ~10% on irregular
-//!    meshes), symmetrised as `(D + D^T) / 2`;
+//!    meshes). Each pair comes from one of its two solves (the one earlier in the solver's
+//!    sweep order, which lets the others stop early: [`GeodesicSolver::matrix`]) instead of
+//!    the mean `(D + D^T) / 2` of both; the two differ by the scheme's asymmetry, well under
+//!    its 1-2% error. The 1,600 solves run in parallel (rayon), one reusable solver state per
+//!    thread, and only the sample-to-sample distances are kept;
 //! 3. the `n (n - 1) / 2` values `D_ij`, `i < j`, in a 200-bin histogram over `[0, max D]`,
 //!    divided by the number of values so that it sums to 1. Normalising by the maximum makes the
 //!    descriptor scale invariant.
@@ -21,6 +25,8 @@
 //! geodesic joins them; the SHREC'15 meshes are single components, so this never happens there.
 //! The fixed-range histogram is written here because the binning is part of the method's
 //! definition (values at the maximum fall in the last bin).
+//!
+//! [`GeodesicSolver::matrix`]: nonrigid_mesh::geodesic::GeodesicSolver::matrix
 
 use crate::family::{Context, Family, MethodError, RunResult, ShapeSet};
 use nonrigid_encode::distance::Distance;
@@ -163,7 +169,7 @@ impl Family for Snu {
         let p = self.params;
         let descs = ctx.per_shape("geodesic histograms", shapes, |i, mesh, hash| {
             let key = format!(
-                "snu-v1;mesh={hash};samples={};bins={};seed={}",
+                "snu-v2;mesh={hash};samples={};bins={};seed={}",
                 p.samples, p.bins, ctx.seed
             );
             ctx.cached("snu", &key, || snu_descriptor(mesh, &p, ctx.seed))
