@@ -15,6 +15,11 @@
 //!   components near its previous best one, with a rigorous bound (see
 //!   `Gmm::posteriors_with_refs`) proving the rest more than `LOG_MARGIN` below the best; the kept
 //!   posteriors equal those of the product path.
+//!   Each pruned attempt first probes a fixed prefix of the rows: a failed full attempt costs
+//!   several product passes, and on real LSF features the bounds rarely prune.
+//! * 1-D data (the FVF layers) skips both: every component is scored exactly in f64 in one
+//!   vectorised pass (padded lanes, a branch-free `exp`) that also accumulates the M-step
+//!   statistics, so EM stores no posteriors.
 //! * Convergence on the mean per-point log-likelihood.
 //!
 //! Determinism: fixed row blocks, block-ordered reductions, seeded k-means.
@@ -147,8 +152,162 @@ impl Posteriors {
     }
 }
 
+/// Rows of the probe that decides whether a pruned E-step is worth a full pass.
+const PROBE_ROWS: usize = 4 * BLOCK;
+
+/// Lanes of the dense 1-D pass (f64; padded component count is a multiple of this).
+const LANES_F64: usize = 8;
+
 /// One row block's posteriors: per-row counts, components, weights, log-densities.
-type BlockPost = (Vec<usize>, Vec<u32>, Vec<f64>, Vec<f64>);
+#[derive(Default)]
+struct BlockPost {
+    counts: Vec<usize>,
+    comps: Vec<u32>,
+    ws: Vec<f64>,
+    ld: Vec<f64>,
+}
+
+impl BlockPost {
+    /// Log-sum-exp of one row's candidates `(j, ln w_j N_j(x))`, sorted by component; keeps
+    /// those within `LOG_MARGIN` of the best and returns the best (the lower index on ties).
+    /// Shared by the pruned and the product E-steps so that both give the same posteriors.
+    #[inline(always)]
+    fn push_row(&mut self, cand: &[(u32, f64)]) -> u32 {
+        let (mut bj, mut mx) = (0u32, f64::NEG_INFINITY);
+        for &(j, lp) in cand {
+            if lp > mx {
+                bj = j;
+                mx = lp;
+            }
+        }
+        let mut sum = 0.0;
+        let mut cnt = 0;
+        // One exp per candidate: the kept posteriors reuse exp(lp - mx).
+        let first = self.ws.len();
+        for &(j, lp) in cand {
+            let e = (lp - mx).exp();
+            sum += e;
+            if lp >= mx - LOG_MARGIN {
+                self.comps.push(j);
+                self.ws.push(e);
+                cnt += 1;
+            }
+        }
+        let inv = 1.0 / sum;
+        self.ws[first..].iter_mut().for_each(|w| *w *= inv);
+        self.counts.push(cnt);
+        self.ld.push(mx + sum.ln());
+        bj
+    }
+}
+
+/// Concatenate row blocks (in row order) into one [`Posteriors`].
+fn assemble(blocks: impl IntoIterator<Item = BlockPost>, n: usize) -> Posteriors {
+    let mut offsets = Vec::with_capacity(n + 1);
+    offsets.push(0);
+    let (mut components, mut weights) = (Vec::new(), Vec::new());
+    let mut log_density = Vec::with_capacity(n);
+    for b in blocks {
+        for cnt in b.counts {
+            offsets.push(offsets.last().unwrap() + cnt);
+        }
+        components.extend(b.comps);
+        weights.extend(b.ws);
+        log_density.extend(b.ld);
+    }
+    Posteriors {
+        offsets,
+        components,
+        weights,
+        log_density,
+    }
+}
+
+/// Per-component constants of the dense 1-D E-step, padded with dead components (`c0 = -inf`)
+/// to a multiple of `LANES_F64` so that every loop runs on whole lanes.
+struct Dense1 {
+    mu: Vec<f64>,
+    iv: Vec<f64>,
+    c0: Vec<f64>,
+}
+
+/// `e^t` for `t <= 0` (inputs below -700 are clamped), branch-free so that LLVM vectorises it:
+/// Cody-Waite reduction `t = n ln2 + r`, `|r| <= ln2 / 2`, degree-13 Taylor polynomial (truncation
+/// `< 5e-18` relative), and `2^n` assembled from its bits. Within 2 ulp of `f64::exp`.
+#[inline(always)]
+fn exp_nonpos(t: f64) -> f64 {
+    // 1.5 * 2^52: adding it rounds to an integer.
+    const MAGIC: f64 = 6_755_399_441_055_744.0;
+    // ln 2 split so that `n * LN2_HI` is exact for |n| < 2^11 (fdlibm's constants).
+    const LN2_HI: f64 = f64::from_bits(0x3fe6_2e42_fee0_0000);
+    const LN2_LO: f64 = f64::from_bits(0x3dea_39ef_3579_3c76);
+    let t = t.max(-700.0);
+    let kf = t * std::f64::consts::LOG2_E + MAGIC;
+    let nf = kf - MAGIC;
+    let r = (t - nf * LN2_HI) - nf * LN2_LO;
+    // Horner with 1/i! coefficients.
+    let mut p = 1.0 / 6_227_020_800.0;
+    for c in [
+        1.0 / 479_001_600.0,
+        1.0 / 39_916_800.0,
+        1.0 / 3_628_800.0,
+        1.0 / 362_880.0,
+        1.0 / 40_320.0,
+        1.0 / 5_040.0,
+        1.0 / 720.0,
+        1.0 / 120.0,
+        1.0 / 24.0,
+        1.0 / 6.0,
+        0.5,
+        1.0,
+        1.0,
+    ] {
+        p = p * r + c;
+    }
+    // The low bits of kf hold n (two's complement); the shift drops the rest.
+    let scale = f64::from_bits(kf.to_bits().wrapping_add(1023) << 52);
+    p * scale
+}
+
+/// Fill `e[j]` with `exp(lp_j - max)` for the components within `LOG_MARGIN` of the best (0 for
+/// the rest) at the value `x`, and return `(sum_j e[j], max)`.
+#[inline(always)]
+fn dense_row_1d(dn: &Dense1, x: f64, e: &mut [f64]) -> (f64, f64) {
+    let mut lanes = [f64::NEG_INFINITY; LANES_F64];
+    for (c, ev) in e.chunks_exact_mut(LANES_F64).enumerate() {
+        // Fixed-size views so that LLVM emits whole-register loads (no per-lane bounds checks).
+        let r = c * LANES_F64..(c + 1) * LANES_F64;
+        let mv: &[f64; LANES_F64] = dn.mu[r.clone()].try_into().unwrap();
+        let iv: &[f64; LANES_F64] = dn.iv[r.clone()].try_into().unwrap();
+        let cv: &[f64; LANES_F64] = dn.c0[r].try_into().unwrap();
+        let ev: &mut [f64; LANES_F64] = ev.try_into().unwrap();
+        let mut lp = [0.0f64; LANES_F64];
+        for l in 0..LANES_F64 {
+            // Same expression as the scalar scorer (`weighted_sq_dist_f64` in 1-D).
+            let q = x - mv[l];
+            lp[l] = cv[l] - 0.5 * (q * q * iv[l]);
+        }
+        for l in 0..LANES_F64 {
+            lanes[l] = if lp[l] > lanes[l] { lp[l] } else { lanes[l] };
+        }
+        *ev = lp;
+    }
+    let mx = lanes.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
+    let thr = mx - LOG_MARGIN;
+    let mut sums = [0.0f64; LANES_F64];
+    for ev in e.chunks_exact_mut(LANES_F64) {
+        for l in 0..LANES_F64 {
+            let lp = ev[l];
+            let v = exp_nonpos(lp - mx);
+            let v = if lp >= thr { v } else { 0.0 };
+            ev[l] = v;
+            sums[l] += v;
+        }
+    }
+    let sum =
+        ((sums[0] + sums[4]) + (sums[1] + sums[5])) + ((sums[2] + sums[6]) + (sums[3] + sums[7]));
+    (sum, mx)
+}
 
 /// Per-model constants of the E-step, derived from the parameters (not serialised).
 struct Prepared {
@@ -231,23 +390,47 @@ impl Gmm {
             centre,
         };
         g.m_step(x, &post, &floor);
+        let mut prev = f64::NEG_INFINITY;
+        if d == 1 {
+            // 1-D (FVF layers): one fused dense pass per iteration gives the log-likelihood and the
+            // M-step statistics; no posteriors are stored and no pruning is attempted.
+            for it in 0..=p.max_iter {
+                let (ll_sum, acc) = g.em_pass_1d(x);
+                let ll = ll_sum / n as f64;
+                g.log_likelihood.push(ll);
+                if it == p.max_iter || (it > 0 && ll - prev < p.tol) {
+                    break;
+                }
+                prev = ll;
+                g.update_from_stats(&acc, n, &floor);
+            }
+            return Ok(g);
+        }
         // Reference component per point (the k-means label, then the previous E-step's best).
         let mut refs = post.components;
-        let mut prev = f64::NEG_INFINITY;
         // On data without cluster structure (real local features) the bounds rarely prune, and
-        // the scalar fallback costs far more than the matrix-product path: switch for good.
+        // the scalar fallback costs far more than the matrix-product path: switch for good. A
+        // failed pruning pass costs several product passes, so each attempt first probes a fixed
+        // prefix of the rows (deterministic: the decision never depends on thread timing).
+        let probe = n.min(PROBE_ROWS);
         let mut use_product = false;
         for it in 0..=p.max_iter {
-            let post = if use_product {
-                let post = g.posteriors_unchecked(x);
-                refs = post.best_components();
-                post
-            } else {
-                let (post, best, unpruned) = g.posteriors_with_refs(x, &refs);
-                use_product = unpruned * 4 > n;
-                refs = best;
-                post
-            };
+            let mut post = None;
+            if !use_product {
+                let (pp, best, unpruned) = g.posteriors_with_refs(x, &refs, probe);
+                if unpruned * 4 > probe {
+                    use_product = true;
+                } else if probe == n {
+                    post = Some(pp);
+                    refs = best;
+                } else {
+                    let (pp, best, unpruned) = g.posteriors_with_refs(x, &refs, n);
+                    use_product = unpruned * 4 > n;
+                    post = Some(pp);
+                    refs = best;
+                }
+            }
+            let post = post.unwrap_or_else(|| g.posteriors_unchecked(x));
             let ll = post.log_density.iter().sum::<f64>() / n as f64;
             g.log_likelihood.push(ll);
             if it == p.max_iter || (it > 0 && ll - prev < p.tol) {
@@ -354,13 +537,19 @@ impl Gmm {
     /// neighbour list and are scored exactly in f64; a row whose radius runs past the list is
     /// scored against every component. The kept posteriors are those of
     /// [`Gmm::posteriors`]; the log-density differs only by dropped terms `< e^-40` each.
-    /// Also returns how many points fell back to scoring every component.
-    fn posteriors_with_refs(&self, x: &Features, refs: &[u32]) -> (Posteriors, Vec<u32>, usize) {
+    /// Also returns how many points fell back to scoring every component. Only the first `rows`
+    /// rows are scored (a probe when `rows < x.rows()`).
+    fn posteriors_with_refs(
+        &self,
+        x: &Features,
+        refs: &[u32],
+        rows: usize,
+    ) -> (Posteriors, Vec<u32>, usize) {
         const NB: usize = 48;
         let pr = self.prepare();
         let d = self.dim;
         let k = self.k();
-        let n = x.rows();
+        let n = rows.min(x.rows());
         let live: Vec<bool> = pr.c0.iter().map(|c| c.is_finite()).collect();
         let cmax = pr
             .c0
@@ -410,9 +599,7 @@ impl Gmm {
                     || {
                         let lo = b * BLOCK;
                         let hi = (lo + BLOCK).min(n);
-                        let mut counts = Vec::with_capacity(hi - lo);
-                        let (mut comps, mut ws) = (Vec::new(), Vec::new());
-                        let mut ld = Vec::with_capacity(hi - lo);
+                        let mut out = BlockPost::default();
                         let mut best = Vec::with_capacity(hi - lo);
                         let mut cand: Vec<(u32, f64)> = Vec::new();
                         let mut unpruned = 0usize;
@@ -454,64 +641,30 @@ impl Gmm {
                                         .map(|j| (j as u32, score(xr, j))),
                                 );
                             }
-                            let (mut bj, mut mx) = (0u32, f64::NEG_INFINITY);
-                            for &(j, lp) in cand.iter() {
-                                if lp > mx || (lp == mx && j < bj) {
-                                    bj = j;
-                                    mx = lp;
-                                }
-                            }
-                            let mut sum = 0.0;
-                            let mut cnt = 0;
-                            let first = ws.len();
                             // Kept components in increasing index order, as in the product path.
                             cand.sort_unstable_by_key(|c| c.0);
-                            for &(j, lp) in cand.iter() {
-                                let e = (lp - mx).exp();
-                                sum += e;
-                                if lp >= mx - LOG_MARGIN {
-                                    comps.push(j);
-                                    ws.push(e);
-                                    cnt += 1;
-                                }
-                            }
-                            let inv = 1.0 / sum;
-                            ws[first..].iter_mut().for_each(|w| *w *= inv);
-                            counts.push(cnt);
-                            ld.push(mx + sum.ln());
-                            best.push(bj);
+                            best.push(out.push_row(&cand));
                         }
-                        ((counts, comps, ws, ld), best, unpruned)
+                        (out, best, unpruned)
                     },
                 )
             })
             .collect();
-        let mut offsets = Vec::with_capacity(n + 1);
-        offsets.push(0);
-        let (mut components, mut weights) = (Vec::new(), Vec::new());
-        let mut log_density = Vec::with_capacity(n);
         let mut best = Vec::with_capacity(n);
         let mut unpruned = 0;
-        for ((counts, c, w, l), bb, u) in blocks {
+        let mut parts = Vec::with_capacity(blocks.len());
+        for (bp, bb, u) in blocks {
             unpruned += u;
-            for cnt in counts {
-                offsets.push(offsets.last().unwrap() + cnt);
-            }
-            components.extend(c);
-            weights.extend(w);
-            log_density.extend(l);
             best.extend(bb);
+            parts.push(bp);
         }
-        let post = Posteriors {
-            offsets,
-            components,
-            weights,
-            log_density,
-        };
-        (post, best, unpruned)
+        (assemble(parts, n), best, unpruned)
     }
 
     fn posteriors_unchecked(&self, x: &Features) -> Posteriors {
+        if self.dim == 1 {
+            return self.posteriors_1d(x);
+        }
         let pr = self.prepare();
         let d = self.dim;
         let k = self.k();
@@ -546,10 +699,7 @@ impl Gmm {
                             }
                             s.resize(m * k, 0.0);
                             matmul_abt(z, m, 2 * d, &pr.w, k, &mut s[..m * k]);
-                            let mut counts = Vec::with_capacity(m);
-                            let mut comps = Vec::new();
-                            let mut ws = Vec::new();
-                            let mut ld = Vec::with_capacity(m);
+                            let mut out = BlockPost::default();
                             for r in 0..m {
                                 let sr = &mut s[r * k..(r + 1) * k];
                                 // Per-entry rounding bound eb = unit * (|z|.|w| + |c|), with |z|.|w|
@@ -576,50 +726,118 @@ impl Gmm {
                                         }
                                     }
                                 }
-                                let mx = cand.iter().map(|c| c.1).fold(f64::NEG_INFINITY, f64::max);
-                                let mut sum = 0.0;
-                                let mut cnt = 0;
-                                // One exp per candidate: the kept posteriors reuse exp(lp - mx).
-                                let first = ws.len();
-                                for &(j, lp) in cand.iter() {
-                                    let e = (lp - mx).exp();
-                                    sum += e;
-                                    if lp >= mx - LOG_MARGIN {
-                                        comps.push(j);
-                                        ws.push(e);
-                                        cnt += 1;
-                                    }
-                                }
-                                let inv = 1.0 / sum;
-                                ws[first..].iter_mut().for_each(|w| *w *= inv);
-                                counts.push(cnt);
-                                ld.push(mx + sum.ln());
+                                out.push_row(cand);
                             }
-                            (counts, comps, ws, ld)
+                            out
                         },
                     )
                 },
             )
             .collect();
-        let mut offsets = Vec::with_capacity(n + 1);
-        offsets.push(0);
-        let mut components = Vec::new();
-        let mut weights = Vec::new();
-        let mut log_density = Vec::with_capacity(n);
-        for (counts, c, w, l) in blocks {
-            for cnt in counts {
-                offsets.push(offsets.last().unwrap() + cnt);
+        assemble(blocks, n)
+    }
+
+    /// Constants of the dense 1-D pass.
+    fn dense1(&self) -> Dense1 {
+        let pr = self.prepare();
+        let kp = self.k().div_ceil(LANES_F64) * LANES_F64;
+        let mut dn = Dense1 {
+            mu: vec![0.0; kp],
+            iv: vec![1.0; kp],
+            c0: vec![f64::NEG_INFINITY; kp],
+        };
+        dn.mu[..self.k()].copy_from_slice(&self.means);
+        dn.iv[..self.k()].copy_from_slice(&pr.inv_var);
+        dn.c0[..self.k()].copy_from_slice(&pr.c0);
+        dn
+    }
+
+    /// Posteriors of 1-D data: every component scored exactly in f64 (38 components cost less
+    /// than any pruning), kept when within `LOG_MARGIN` of the best as on the other paths.
+    fn posteriors_1d(&self, x: &Features) -> Posteriors {
+        let dn = self.dense1();
+        let n = x.rows();
+        let kp = dn.c0.len();
+        let blocks: Vec<BlockPost> = x
+            .data
+            .par_chunks(BLOCK)
+            .map(|xs| {
+                with_avx2(
+                    #[inline(always)]
+                    || {
+                        let mut out = BlockPost::default();
+                        let mut e = vec![0.0f64; kp];
+                        for &v in xs {
+                            let (sum, mx) = dense_row_1d(&dn, v as f64, &mut e);
+                            let inv = 1.0 / sum;
+                            let first = out.comps.len();
+                            for (j, &ej) in e.iter().enumerate() {
+                                // exp_nonpos is positive on [-LOG_MARGIN, 0]: zero means dropped.
+                                if ej > 0.0 {
+                                    out.comps.push(j as u32);
+                                    out.ws.push(ej * inv);
+                                }
+                            }
+                            out.counts.push(out.comps.len() - first);
+                            out.ld.push(mx + sum.ln());
+                        }
+                        out
+                    },
+                )
+            })
+            .collect();
+        assemble(blocks, n)
+    }
+
+    /// One fused EM pass over 1-D data: the summed log-likelihood and the M-step statistics
+    /// `[s0, s1, s2]` per component (row-major `k x 3`, moments about the training centre),
+    /// accumulated per fixed row block and reduced in block order.
+    fn em_pass_1d(&self, x: &Features) -> (f64, Vec<f64>) {
+        let dn = self.dense1();
+        let k = self.k();
+        let kp = dn.c0.len();
+        let c = self.centre[0];
+        let parts: Vec<(f64, Vec<f64>)> = x
+            .data
+            .par_chunks(BLOCK)
+            .map(|xs| {
+                with_avx2(
+                    #[inline(always)]
+                    || {
+                        let mut e = vec![0.0f64; kp];
+                        let mut acc = vec![0.0f64; 3 * kp];
+                        let (s0, rest) = acc.split_at_mut(kp);
+                        let (s1, s2) = rest.split_at_mut(kp);
+                        let mut ll = 0.0;
+                        for &v in xs {
+                            let (sum, mx) = dense_row_1d(&dn, v as f64, &mut e);
+                            ll += mx + sum.ln();
+                            let inv = 1.0 / sum;
+                            let xc = v as f64 - c;
+                            for j in 0..kp {
+                                let g = e[j] * inv;
+                                let gx = g * xc;
+                                s0[j] += g;
+                                s1[j] += gx;
+                                s2[j] += gx * xc;
+                            }
+                        }
+                        (ll, acc)
+                    },
+                )
+            })
+            .collect();
+        let mut ll = 0.0;
+        let mut acc = vec![0.0f64; 3 * k];
+        for (l, p) in parts {
+            ll += l;
+            for j in 0..k {
+                acc[3 * j] += p[j];
+                acc[3 * j + 1] += p[kp + j];
+                acc[3 * j + 2] += p[2 * kp + j];
             }
-            components.extend(c);
-            weights.extend(w);
-            log_density.extend(l);
         }
-        Posteriors {
-            offsets,
-            components,
-            weights,
-            log_density,
-        }
+        (ll, acc)
     }
 
     /// M-step from sufficient statistics accumulated in f64 about the training centre.
@@ -656,7 +874,15 @@ impl Gmm {
         for p in partials {
             acc.iter_mut().zip(p).for_each(|(a, b)| *a += b);
         }
-        for j in 0..k {
+        self.update_from_stats(&acc, n, floor);
+    }
+
+    /// M-step from the statistics `[s0, s1 (d), s2 (d)]` per component (row-major), moments
+    /// about the training centre.
+    fn update_from_stats(&mut self, acc: &[f64], n: usize, floor: &[f64]) {
+        let d = self.dim;
+        let stride = 1 + 2 * d;
+        for j in 0..self.k() {
             let a = &acc[j * stride..(j + 1) * stride];
             let s0 = a[0];
             self.weights[j] = s0 / n as f64;
@@ -869,7 +1095,7 @@ mod tests {
         // The product path's most probable components are the ones the pruned path reports.
         assert_eq!(want.best_components(), good);
         for refs in [good.clone(), poor, bad] {
-            let (got, best, _) = g.posteriors_with_refs(&x, &refs);
+            let (got, best, _) = g.posteriors_with_refs(&x, &refs, x.rows());
             assert_eq!(got.offsets, want.offsets);
             assert_eq!(got.components, want.components);
             for (a, b) in got.weights.iter().zip(&want.weights) {
@@ -879,6 +1105,107 @@ mod tests {
                 assert!((a - b).abs() < 1e-12 * b.abs().max(1.0), "{a} vs {b}");
             }
             assert_eq!(best, good);
+        }
+    }
+
+    #[test]
+    fn exp_nonpos_matches_libm() {
+        let mut worst = 0.0f64;
+        for i in 0..=200_000 {
+            let t = -45.0 * i as f64 / 200_000.0;
+            let (a, b) = (exp_nonpos(t), t.exp());
+            worst = worst.max((a - b).abs() / b);
+        }
+        assert!(worst < 5e-16, "relative error {worst}");
+        assert_eq!(exp_nonpos(0.0), 1.0);
+        assert!(exp_nonpos(-1e6) >= 0.0 && exp_nonpos(-1e6) < 1e-300);
+    }
+
+    /// Direct f64 log-densities `ln w_k N_k(x)` of one row.
+    fn direct(g: &Gmm, xr: &[f32]) -> Vec<f64> {
+        (0..g.k())
+            .map(|k| {
+                let mut s = g.weights[k].ln();
+                for (t, &xv) in xr.iter().enumerate() {
+                    let v = g.variance(k)[t];
+                    let dx = xv as f64 - g.mean(k)[t];
+                    s -= 0.5 * ((2.0 * std::f64::consts::PI * v).ln() + dx * dx / v);
+                }
+                s
+            })
+            .collect()
+    }
+
+    #[test]
+    fn dense_1d_posteriors_and_em_pass_match_direct_formula() {
+        // 11 overlapping 1-D components (not a multiple of the lane count), one of them dead.
+        let k = 11;
+        let mut g = Gmm {
+            dim: 1,
+            weights: (0..k).map(|j| 1.0 + j as f64).collect(),
+            means: (0..k).map(|j| (j as f64 * 0.7).sin() * 3.0).collect(),
+            variances: (0..k).map(|j| 0.05 + 0.1 * j as f64).collect(),
+            log_likelihood: vec![],
+            centre: vec![0.3],
+        };
+        g.weights[4] = 0.0;
+        let s: f64 = g.weights.iter().sum();
+        g.weights.iter_mut().for_each(|w| *w /= s);
+        let x = g.sample(3000, 9);
+        let post = g.posteriors(&x).unwrap();
+        let dense = post.to_dense(k);
+        let mut want_stats = vec![0.0f64; 3 * k];
+        let mut want_ll = 0.0;
+        for i in 0..x.rows() {
+            let lp = direct(&g, x.row(i));
+            let mx = lp.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
+            let lse = mx + lp.iter().map(|l| (l - mx).exp()).sum::<f64>().ln();
+            want_ll += lse;
+            assert!((post.log_density[i] - lse).abs() < 1e-12 * lse.abs().max(1.0));
+            let xc = x.row(i)[0] as f64 - 0.3;
+            for j in 0..k {
+                let want = if lp[j] >= mx - LOG_MARGIN {
+                    (lp[j] - lse).exp()
+                } else {
+                    0.0
+                };
+                assert!((dense[i * k + j] - want).abs() < 1e-13, "{i} {j}");
+                want_stats[3 * j] += want;
+                want_stats[3 * j + 1] += want * xc;
+                want_stats[3 * j + 2] += want * xc * xc;
+            }
+            assert_eq!(dense[i * k + 4], 0.0);
+        }
+        let (ll, stats) = g.em_pass_1d(&x);
+        assert!((ll - want_ll).abs() < 1e-10 * want_ll.abs());
+        for (a, b) in stats.iter().zip(&want_stats) {
+            assert!((a - b).abs() < 1e-9 * b.abs().max(1.0), "{a} vs {b}");
+        }
+    }
+
+    #[test]
+    fn fit_is_deterministic_in_1d_and_64d() {
+        let one = known().sample(4000, 11);
+        let col = Features::new(one.iter_rows().map(|r| r[0]).collect(), 1).unwrap();
+        let mut rng = ChaCha8Rng::seed_from_u64(5);
+        let wide =
+            Features::new((0..3000 * 64).map(|_| rng.random::<f32>()).collect(), 64).unwrap();
+        for (x, k) in [(&col, 5), (&wide, 12)] {
+            let p = GmmParams {
+                k,
+                max_iter: 15,
+                seed: 4,
+                ..Default::default()
+            };
+            let a = Gmm::fit(x, &p).unwrap();
+            let b = Gmm::fit(x, &p).unwrap();
+            assert_eq!(
+                bincode::serialize(&a).unwrap(),
+                bincode::serialize(&b).unwrap()
+            );
+            for w in a.log_likelihood.windows(2) {
+                assert!(w[1] >= w[0] - 1e-9 * w[0].abs(), "{} -> {}", w[0], w[1]);
+            }
         }
     }
 
