@@ -15,6 +15,35 @@
 //!    7600 for HKS/WKS, 456 for SI-HKS).
 //! 4. Distance: L1 (eq. 19).
 //!
+//! HKS scale [guess]: the HKS is multiplied by the mesh's surface area `A` ([`layer_values`]).
+//! With the per-mesh time grid above, `A h(x, t)` is exactly the HKS of the mesh scaled to unit
+//! area (scaling areas by `c` divides the eigenvalues by `c`, multiplies the times by `c` and
+//! divides `phi^2` by `c`), the reading `crate::lai` takes too. The raw HKS scales as `1 / A`, and
+//! at the largest times it is nearly the constant `1 / A` over a mesh (relative spread about
+//! `1e-4 = exp(-lambda_2 t_max)`), so without this step those layers encode only the model's size:
+//! each dictionary mesh is a spike at its `1 / A`, EM puts components of floor width on the spikes,
+//! and another mesh's spike falls tens of widths away, giving eq. 17 entries near `1e4` that
+//! carried 87% of the L1 distance on our default benchmark (layers 80-99), where every model has a
+//! random scale in `[0.5, 2]` (areas within a class differ up to 16x); FVF-HKS scored NN 0.28
+//! there. The paper does not say the HKS was normalised, but SHREC'15 built its meshes from a
+//! "normalized object" (section 2), so its classes did not vary in size like ours. SI-HKS (a
+//! log and a difference remove the factor) and WKS (area-normalised in `compute_WKS.m`) need no
+//! such step.
+//!
+//! Per-layer standardisation (no change in exact arithmetic): before its GMM is fitted, each layer
+//! is mapped by `x -> (x - m) / s` with the mean `m` and standard deviation `s` of its dictionary
+//! sample, and every shape's values of that layer go through the same map before encoding
+//! ([`Layer`]). A 1-D GMM fitted by EM from a k-means start is equivariant under an affine map
+//! `a x + b` (k-means++ draws by squared-distance ratios and Lloyd's assignments are unchanged,
+//! each EM step maps to the mapped one, the per-point log-likelihood moves by the constant
+//! `-ln a` so the stopping test is unchanged, and [`nonrigid_encode::gmm`]'s variance floor is
+//! relative to the column variance), and the posteriors and the normalised deviations
+//! `(x - mu) / sigma` of eqs. 15-17 are invariant, so the Fisher vector is unchanged. Only what
+//! is not scale-free changes: the GMM's absolute variance floor `1e-12`, which binds for a layer
+//! whose spread is below about `3e-5` (area-scaled HKS layers at the largest times spread about
+//! `1e-4` around 1, close to that), and the f32 rounding of values with a large offset. A constant
+//! dictionary layer (`s = 0`) is only shifted.
+//!
 //! Deviation: each layer's GMM is fitted on at most [`FvfParams::max_training_points`] vertices
 //! drawn (seeded) evenly from the 29 dictionary models instead of all of their vertices (about
 //! 290,000 on SHREC'15), to bound EM time; EM is capped at [`FvfParams::gmm_max_iter`] iterations.
@@ -30,6 +59,8 @@ use rand::seq::SliceRandom;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+use std::borrow::Cow;
 use std::sync::Arc;
 
 /// The runs this family produces.
@@ -57,7 +88,7 @@ impl Signature {
         }
     }
 
-    /// The per-vertex values (`n x dim` row-major) and `dim` of this signature.
+    /// The per-vertex values (`n x dim` row-major) and `dim` of this signature, as stored.
     pub fn values(self, s: &SpectralSignatures) -> (&[f32], usize) {
         let v = match self {
             Signature::Hks => &s.hks,
@@ -74,6 +105,29 @@ impl Signature {
             Signature::Wks => "wks",
         }
     }
+}
+
+/// The per-vertex values FVF encodes (`n x dim` row-major) and `dim`: the stored signature, with
+/// the HKS multiplied by the surface area (the HKS of the unit-area mesh; see the module doc).
+pub fn layer_values(
+    sig: Signature,
+    s: &SpectralSignatures,
+) -> Result<(Cow<'_, [f32]>, usize), MethodError> {
+    let (v, d) = sig.values(s);
+    if sig != Signature::Hks {
+        return Ok((Cow::Borrowed(v), d));
+    }
+    if !(s.area.is_finite() && s.area > 0.0) {
+        return Err(MethodError::Failed(format!(
+            "FVF-HKS: surface area {} is not positive",
+            s.area
+        )));
+    }
+    let a = s.area;
+    Ok((
+        Cow::Owned(v.iter().map(|&x| (x as f64 * a) as f32).collect()),
+        d,
+    ))
 }
 
 /// Parameters of the FVF runs.
@@ -108,21 +162,56 @@ pub fn dictionary_rows(num_shapes: usize, p: &FvfParams) -> Vec<usize> {
     (0..num_shapes.min(p.dictionary_models)).collect()
 }
 
-/// Per-layer GMMs fitted on `samples` (rows of `dim` values, already drawn from the dictionary
-/// models); layers are fitted in parallel, each seeded from `seed` and its layer index.
+/// One layer of the dictionary: the affine map `x -> (x - shift) / scale` that standardises the
+/// layer over the dictionary sample, and the GMM fitted on the mapped sample.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Layer {
+    /// Mean of the layer's dictionary sample.
+    pub shift: f64,
+    /// Standard deviation of the layer's dictionary sample (1 for a constant layer).
+    pub scale: f64,
+    /// The 1-D GMM of the standardised layer.
+    pub gmm: Gmm,
+}
+
+impl Layer {
+    /// Column `j` of the `n x dim` row-major `values`, standardised by this layer's map.
+    fn column(&self, values: &[f32], dim: usize, j: usize) -> Vec<f32> {
+        standardised(values, dim, j, self.shift, self.scale)
+    }
+}
+
+fn standardised(values: &[f32], dim: usize, j: usize, shift: f64, scale: f64) -> Vec<f32> {
+    let n = values.len() / dim.max(1);
+    (0..n)
+        .map(|r| ((values[r * dim + j] as f64 - shift) / scale) as f32)
+        .collect()
+}
+
+/// Per-layer dictionary fitted on `samples` (rows of `dim` values, already drawn from the
+/// dictionary models): each layer standardised, then its 1-D GMM fitted; layers run in parallel,
+/// each seeded from `seed` and its layer index.
 pub fn fit_layers(
     samples: &[f32],
     dim: usize,
     p: &FvfParams,
     seed: u64,
-) -> Result<Vec<Gmm>, MethodError> {
+) -> Result<Vec<Layer>, MethodError> {
     let rows = samples.len() / dim.max(1);
+    if rows == 0 {
+        return Err(MethodError::Failed("FVF: empty dictionary sample".into()));
+    }
     (0..dim)
         .into_par_iter()
         .map(|j| {
-            let col: Vec<f32> = (0..rows).map(|r| samples[r * dim + j]).collect();
-            let x = Features::new(col, 1).map_err(|e| fail(j, e))?;
-            Gmm::fit(
+            let col = || (0..rows).map(|r| samples[r * dim + j] as f64);
+            let shift = col().sum::<f64>() / rows as f64;
+            let sd = (col().map(|x| (x - shift) * (x - shift)).sum::<f64>() / rows as f64).sqrt();
+            // A constant layer is only shifted (its GMM then takes the absolute variance floor).
+            let scale = if sd > 0.0 && sd.is_finite() { sd } else { 1.0 };
+            let x = Features::new(standardised(samples, dim, j, shift, scale), 1)
+                .map_err(|e| fail(j, e))?;
+            let gmm = Gmm::fit(
                 &x,
                 &GmmParams {
                     k: p.components,
@@ -131,7 +220,8 @@ pub fn fit_layers(
                     ..GmmParams::default()
                 },
             )
-            .map_err(|e| fail(j, e))
+            .map_err(|e| fail(j, e))?;
+            Ok(Layer { shift, scale, gmm })
         })
         .collect()
 }
@@ -140,21 +230,31 @@ fn fail(layer: usize, e: impl std::fmt::Display) -> MethodError {
     MethodError::Failed(format!("FVF layer {layer}: {e}"))
 }
 
+fn bad(index: usize, e: impl std::fmt::Display) -> MethodError {
+    MethodError::BadMesh {
+        index,
+        reason: e.to_string(),
+    }
+}
+
 /// The FVF descriptor of one shape: for each layer `j`, the Fisher vector (eqs. 16-17) of its
-/// `n` values under layer `j`'s GMM, `[u_j1..u_jK, v_j1..v_jK]`, concatenated over layers.
-pub fn encode_layers(gmms: &[Gmm], values: &[f32], dim: usize) -> Result<Vec<f32>, MethodError> {
-    if dim != gmms.len() {
+/// `n` standardised values under layer `j`'s GMM, `[u_j1..u_jK, v_j1..v_jK]`, concatenated over
+/// layers.
+pub fn encode_layers(
+    layers: &[Layer],
+    values: &[f32],
+    dim: usize,
+) -> Result<Vec<f32>, MethodError> {
+    if dim != layers.len() {
         return Err(MethodError::Failed(format!(
             "FVF: {dim} layers but {} GMMs",
-            gmms.len()
+            layers.len()
         )));
     }
-    let n = values.len() / dim.max(1);
     let mut out = Vec::new();
-    for (j, g) in gmms.iter().enumerate() {
-        let col: Vec<f32> = (0..n).map(|r| values[r * dim + j]).collect();
-        let x = Features::new(col, 1).map_err(|e| fail(j, e))?;
-        out.extend(encode(g, &x, &FisherParams::default()).map_err(|e| fail(j, e))?);
+    for (j, l) in layers.iter().enumerate() {
+        let x = Features::new(l.column(values, dim, j), 1).map_err(|e| fail(j, e))?;
+        out.extend(encode(&l.gmm, &x, &FisherParams::default()).map_err(|e| fail(j, e))?);
     }
     Ok(out)
 }
@@ -183,9 +283,10 @@ impl Family for Fvf {
     fn params(&self) -> String {
         let p = &self.params;
         format!(
-            "k = {} eigenpairs; HKS 100 times, SI-HKS 6 frequencies, WKS 100 energies; one 1-D GMM \
-             of {} components per layer on the first {} models (at most {} vertices, {} EM \
-             iterations); Fisher vectors eqs. 16-18 unnormalised; L1",
+            "k = {} eigenpairs; HKS 100 times (times the surface area), SI-HKS 6 frequencies, WKS \
+             100 energies; each layer standardised, one 1-D GMM of {} components per layer on the \
+             first {} models (at most {} vertices, {} EM iterations); Fisher vectors eqs. 16-18 \
+             unnormalised; L1",
             p.k, p.components, p.dictionary_models, p.max_training_points, p.gmm_max_iter
         )
     }
@@ -220,16 +321,17 @@ impl Family for Fvf {
             idx.truncate(quota);
             idx.sort_unstable();
             let take = |sig: Signature| {
-                let (v, d) = sig.values(&s);
-                idx.iter()
+                let (v, d) = layer_values(sig, &s).map_err(|e| bad(i, e))?;
+                let rows = idx
+                    .iter()
                     .flat_map(|&r| v[r * d..(r + 1) * d].iter().copied())
-                    .collect::<Vec<f32>>()
+                    .collect::<Vec<f32>>();
+                Ok((rows, d))
             };
-            Ok(Some(
-                sigs.iter()
-                    .map(|&g| (take(g), g.values(&s).1))
-                    .collect::<Vec<_>>(),
-            ))
+            sigs.iter()
+                .map(|&g| take(g))
+                .collect::<Result<Vec<_>, MethodError>>()
+                .map(Some)
         })?;
         let dict_hashes: Vec<&str> = dict.iter().map(|&i| shapes.hashes[i].as_str()).collect();
         let mut models = Vec::new();
@@ -242,7 +344,7 @@ impl Family for Fvf {
                 dim = pk[w].1;
             }
             let key = format!(
-                "fvf-gmm-v1;sig={};dict={};K={};max={};iter={};k={};seed={}",
+                "fvf-gmm-v2;sig={};dict={};K={};max={};iter={};k={};seed={}",
                 sig.tag(),
                 dict_hashes.join(","),
                 p.components,
@@ -251,9 +353,10 @@ impl Family for Fvf {
                 p.k,
                 ctx.seed
             );
-            let gmms: Vec<Gmm> = ctx.one_step(&format!("FVF {} dictionary", sig.tag()), || {
-                ctx.cached("fvf-gmm", &key, || fit_layers(&samples, dim, p, ctx.seed))
-            })?;
+            let gmms: Vec<Layer> = ctx
+                .one_step(&format!("FVF {} dictionary", sig.tag()), || {
+                    ctx.cached("fvf-gmm", &key, || fit_layers(&samples, dim, p, ctx.seed))
+                })?;
             models.push(gmms);
             trained.push(samples.len() / dim.max(1));
         }
@@ -264,11 +367,8 @@ impl Family for Fvf {
             sigs.iter()
                 .zip(&models)
                 .map(|(&g, gm)| {
-                    let (v, d) = g.values(&s);
-                    encode_layers(gm, v, d).map_err(|e| MethodError::BadMesh {
-                        index: i,
-                        reason: e.to_string(),
-                    })
+                    let (v, d) = layer_values(g, &s).map_err(|e| bad(i, e))?;
+                    encode_layers(gm, &v, d).map_err(|e| bad(i, e))
                 })
                 .collect::<Result<Vec<_>, _>>()
         })?;
@@ -286,5 +386,145 @@ impl Family for Fvf {
             });
         }
         Ok(out)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nonrigid_mesh::cache::DiskCache;
+    use nonrigid_mesh::primitives::icosphere;
+    use nonrigid_mesh::TriMesh;
+    use rand::Rng;
+
+    fn small() -> FvfParams {
+        FvfParams {
+            k: 40,
+            components: 6,
+            max_training_points: 3000,
+            gmm_max_iter: 20,
+            ..FvfParams::default()
+        }
+    }
+
+    fn l1(a: &[f32], b: &[f32]) -> f64 {
+        Distance::L1.eval(a, b)
+    }
+
+    /// A record with only `hks` filled (`n x dim`) and the given area.
+    fn record(hks: Vec<f32>, dim: usize, area: f64) -> SpectralSignatures {
+        SpectralSignatures {
+            n: hks.len() / dim,
+            hks,
+            sihks: Vec::new(),
+            wks: Vec::new(),
+            area,
+            pairs: 0,
+        }
+    }
+
+    #[test]
+    fn hks_layers_are_the_unit_area_hks() {
+        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        let h: Vec<f32> = (0..300).map(|_| rng.random_range(0.01f32..2.0)).collect();
+        let a = record(h.clone(), 3, 1.5);
+        // Scaling a mesh's areas by c divides its HKS (on its own time grid) by c.
+        let c = 6.0;
+        let b = record(
+            h.iter().map(|&x| (x as f64 / c) as f32).collect(),
+            3,
+            1.5 * c,
+        );
+        let (va, da) = layer_values(Signature::Hks, &a).unwrap();
+        let (vb, db) = layer_values(Signature::Hks, &b).unwrap();
+        assert_eq!((da, db), (3, 3));
+        for ((&x, &y), &raw) in va.iter().zip(vb.iter()).zip(&h) {
+            assert!((x - y).abs() <= 1e-6 * x.abs(), "{x} vs {y}");
+            assert!((x as f64 - 1.5 * raw as f64).abs() <= 1e-6 * x.abs() as f64);
+        }
+        // The scale-invariant signatures pass through as stored.
+        let mut s = a.clone();
+        s.sihks = vec![0.5; 600];
+        let (v, d) = layer_values(Signature::Sihks, &s).unwrap();
+        assert!(matches!(v, Cow::Borrowed(_)));
+        assert_eq!((v.as_ref(), d), (&s.sihks[..], 6));
+        assert!(layer_values(Signature::Hks, &record(h, 3, 0.0)).is_err());
+    }
+
+    #[test]
+    fn a_tiny_layer_encodes_like_the_same_layer_at_unit_scale() {
+        // A bimodal layer of size 1, and the same layer times 1e-6: the latter's column variance
+        // (about 4e-12) is near the GMM's absolute floor (1e-12) unless it is standardised first.
+        // Both dictionaries (same seed, same layer index) must give the same Fisher vector.
+        let mut rng = ChaCha8Rng::seed_from_u64(11);
+        let mut draw = |n: usize| -> Vec<f64> {
+            (0..n)
+                .map(|_| {
+                    let m = if rng.random::<bool>() { 3.0 } else { -1.0 };
+                    m + rng.random_range(-0.5..0.5)
+                })
+                .collect()
+        };
+        let (train, shape) = (draw(2000), draw(500));
+        let at = |v: &[f64], s: f64| v.iter().map(|&x| (x * s) as f32).collect::<Vec<f32>>();
+        let fv = |s: f64| {
+            let layers = fit_layers(&at(&train, s), 1, &small(), 5).unwrap();
+            encode_layers(&layers, &at(&shape, s), 1).unwrap()
+        };
+        let (big, tiny) = (fv(1.0), fv(1e-6));
+        assert_eq!(big.len(), 2 * small().components);
+        let size = big.iter().map(|v| v.abs() as f64).sum::<f64>();
+        assert!(size > 0.0);
+        assert!(l1(&big, &tiny) < 1e-3 * size, "{big:?} vs {tiny:?}");
+    }
+
+    /// A sphere stretched along x by `1 + stretch`, with seeded radial noise.
+    fn blob(stretch: f64, seed: u64) -> TriMesh {
+        let mut m = icosphere(3);
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        for p in &mut m.positions {
+            let r = 1.0 + 0.05 * rng.random::<f64>();
+            *p = [p[0] * r * (1.0 + stretch), p[1] * r, p[2] * r];
+        }
+        m
+    }
+
+    fn scaled(m: &TriMesh, s: f64) -> TriMesh {
+        let mut m = m.clone();
+        for p in &mut m.positions {
+            *p = p.map(|x| x * s);
+        }
+        m
+    }
+
+    #[test]
+    fn fvf_hks_ignores_the_size_of_a_mesh() {
+        // Two kinds of blob, three each, then copies of the first of each at another size (areas
+        // x2.6 and x0.4): a copy must be far closer to its original than any other mesh is.
+        let mut meshes: Vec<TriMesh> = (0..6)
+            .map(|i| blob(if i < 3 { 0.0 } else { 1.5 }, 20 + i as u64))
+            .collect();
+        meshes.push(scaled(&meshes[0], 1.6));
+        meshes.push(scaled(&meshes[3], 0.63));
+        let dir = tempfile::tempdir().unwrap();
+        let cache = DiskCache::new(dir.path());
+        let ctx = Context::plain(&cache, 1);
+        let fam = Fvf { params: small() };
+        let runs = fam.compute(&ShapeSet::new(meshes), &RUNS, &ctx).unwrap();
+        for r in &runs {
+            let d = &r.descriptors;
+            for (orig, copy) in [(0, 6), (3, 7)] {
+                let own = l1(&d[orig], &d[copy]);
+                let nearest_other = (0..6)
+                    .filter(|&j| j != orig)
+                    .map(|j| l1(&d[orig], &d[j]))
+                    .fold(f64::INFINITY, f64::min);
+                assert!(
+                    own < 0.1 * nearest_other,
+                    "{}: row {orig} is {own} from its scaled copy, {nearest_other} from the next",
+                    r.name
+                );
+            }
+        }
     }
 }
