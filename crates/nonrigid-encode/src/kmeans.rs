@@ -13,7 +13,10 @@
 //! lemma 1), so most points are skipped without being read. Lloyd iterations after the first skip
 //! the points whose Hamerly bounds (Hamerly 2010, "Making k-means even faster", Alg. 2) prove
 //! their centre unchanged, and the rest are re-scanned against only the centres near their old
-//! one; the result is bit-identical to a full assignment every iteration.
+//! one; the result is bit-identical to a full assignment every iteration. The lower bound is
+//! loosened by the largest movement among the centres near the point's own, with the farther ones
+//! bounded through the triangle inequality, so a few fast-moving centres (common in late
+//! iterations) no longer force every point to be re-checked. Restarts run in parallel.
 //! The scans after the product run in AVX2 code where the CPU has it (same bits either way).
 //!
 //! Determinism: rows are processed in fixed blocks, reductions run in block order, and every random
@@ -88,11 +91,19 @@ impl KMeans {
         }
         check_fit_input(x, "k-means training data", p.k)?;
         let tol_abs = p.tolerance * mean_column_variance(x);
+        // Restarts are independent (one random stream each), so they run in parallel: a single
+        // run's parallel passes are short and leave cores idle at every iteration's barrier.
+        // The winner is picked in restart order afterwards, as a serial loop would.
+        let runs: Vec<(KMeans, Vec<u32>)> = (0..p.restarts)
+            .into_par_iter()
+            .map(|r| {
+                let mut rng = restart_rng(p.seed, r as u64);
+                let init = plus_plus(x, p.k, &mut rng);
+                lloyd_with_labels(x, init, p.iterations, tol_abs)
+            })
+            .collect();
         let mut best: Option<(KMeans, Vec<u32>)> = None;
-        for r in 0..p.restarts {
-            let mut rng = restart_rng(p.seed, r as u64);
-            let init = plus_plus(x, p.k, &mut rng);
-            let run = lloyd_with_labels(x, init, p.iterations, tol_abs);
+        for run in runs {
             if best.as_ref().is_none_or(|b| run.0.inertia < b.0.inertia) {
                 best = Some(run);
             }
@@ -459,6 +470,56 @@ fn exact_dists(x: &Features, labels: &[u32], c: &Features) -> Vec<f64> {
 /// Neighbours kept per centre for the local re-scan of [`hamerly_step`].
 const NEIGHBOURS: usize = 48;
 
+/// Neighbour-list prefix lengths `L` tried by [`Nb::lower`].
+const STEPS: [usize; 7] = [1, 2, 4, 8, 16, 32, NEIGHBOURS];
+// `Nb::lower` reduces the `STEPS.len() + 1` steps in pairs.
+const _: () = assert!(STEPS.len() % 2 == 1);
+
+/// What [`hamerly_step`] knows about one centre `a` after a move.
+struct Nb {
+    /// Half the distance to the nearest other centre, rounded down.
+    half: f64,
+    /// The nearest `NEIGHBOURS` other centres as (distance, index), ascending.
+    list: Vec<(f64, u32)>,
+    /// Distance of the nearest centre not in `list` (infinite when all are).
+    beyond: f64,
+    /// Per prefix length `L` of [`STEPS`]: the largest movement among the first `L` neighbours
+    /// and the distance of neighbour `L` (rounded down); last, the largest movement of all others
+    /// with an infinite distance (Hamerly's own update).
+    steps: [(f64, f64); STEPS.len() + 1],
+}
+
+impl Nb {
+    /// Lower bound on the distance from a point to every centre but `a` after the move, from the
+    /// bound `l` it had before and an upper bound `u` on its distance to the moved `a`. A centre
+    /// among the first `L` neighbours is at least `l - M_L` away (it moved at most `M_L`); one
+    /// beyond them is at least `D_L - u` away (triangle inequality through `a`). Hamerly's update
+    /// `l - max movement` is the case `L = K - 1`; a few fast-moving centres no longer loosen the
+    /// bounds of the points far from them.
+    #[inline(always)]
+    fn lower(&self, l: f64, u: f64) -> f64 {
+        // Plain comparisons, not f64::max / min: no NaN can occur, and they compile to single
+        // instructions; two accumulators halve the dependency chain.
+        let step = |&(m, d): &(f64, f64)| {
+            let (a, b) = (l - m, d - u);
+            if a < b {
+                a
+            } else {
+                b
+            }
+        };
+        let pick = |a: f64, b: f64| if a > b { a } else { b };
+        let s = &self.steps;
+        let mut x = step(&s[0]);
+        let mut y = step(&s[1]);
+        for p in s[2..].chunks_exact(2) {
+            x = pick(x, step(&p[0]));
+            y = pick(y, step(&p[1]));
+        }
+        pick(x, y)
+    }
+}
+
 /// Reassign after the centres moved from `old` to `c`, skipping points whose bounds prove their
 /// label unchanged (see [`lloyd_with_labels`]); updates `labels` and both bounds in place.
 ///
@@ -490,103 +551,94 @@ fn hamerly_step(
         }
     }
     // Per centre: half the distance to the nearest other centre (rounded down), the nearest
-    // `NEIGHBOURS` others sorted by (distance, index), and the next distance beyond the list.
-    type Nb = (f64, Vec<(f64, u32)>, f64);
+    // `NEIGHBOURS` others sorted by (distance, index), the next distance beyond the list, and the
+    // (movement, distance) steps of the lower-bound update (see `Nb::lower`).
+    // Centre-centre distances, each computed once (the squared distance is symmetric bit for
+    // bit: only the sign of each difference changes).
+    let mut cd = vec![0.0f64; k * k];
+    for j in 0..k {
+        for t in j + 1..k {
+            let v = sq_dist_f64(c.row(j), c.row(t)).sqrt();
+            cd[j * k + t] = v;
+            cd[t * k + j] = v;
+        }
+    }
+    let cd = &cd;
     let nbs: Vec<Nb> = (0..k)
         .into_par_iter()
         .map(|j| {
             with_avx2(
                 #[inline(always)]
                 || {
-                    let cj = c.row(j);
-                    let mut all: Vec<(f64, u32)> = (0..k)
+                    // Non-negative f64s order as their bit patterns: sort packed integer keys.
+                    let mut keys: Vec<u128> = (0..k)
                         .filter(|&t| t != j)
-                        .map(|t| (sq_dist_f64(cj, c.row(t)).sqrt(), t as u32))
+                        .map(|t| ((cd[j * k + t].to_bits() as u128) << 32) | t as u128)
                         .collect();
-                    let cmp =
-                        |a: &(f64, u32), b: &(f64, u32)| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1));
-                    let beyond = if all.len() > NEIGHBOURS {
-                        all.select_nth_unstable_by(NEIGHBOURS, cmp);
-                        let b = all[NEIGHBOURS].0;
-                        all.truncate(NEIGHBOURS);
+                    let beyond = if keys.len() > NEIGHBOURS {
+                        keys.select_nth_unstable(NEIGHBOURS);
+                        let b = f64::from_bits((keys[NEIGHBOURS] >> 32) as u64);
+                        keys.truncate(NEIGHBOURS);
                         b
                     } else {
                         f64::INFINITY
                     };
-                    all.sort_unstable_by(cmp);
+                    keys.sort_unstable();
+                    let all: Vec<(f64, u32)> = keys
+                        .iter()
+                        .map(|&v| (f64::from_bits((v >> 32) as u64), v as u32))
+                        .collect();
                     let half = all
                         .first()
                         .map_or(f64::INFINITY, |v| 0.5 * v.0 * (1.0 - 1e-12));
-                    (half, all, beyond)
+                    let m_all = if j == arg { m2 } else { m1 };
+                    let mut steps = [(m_all, f64::INFINITY); STEPS.len() + 1];
+                    let mut pm = 0.0f64;
+                    let mut next = 0;
+                    for (s, &len) in STEPS.iter().enumerate() {
+                        let len = len.min(all.len());
+                        while next < len {
+                            pm = pm.max(mv[all[next].1 as usize]);
+                            next += 1;
+                        }
+                        let dl = all.get(len).map_or(beyond, |v| v.0);
+                        steps[s] = (pm, dl * (1.0 - 1e-12));
+                    }
+                    Nb {
+                        half,
+                        list: all,
+                        beyond,
+                        steps,
+                    }
                 },
             )
         })
         .collect();
-    // Skip test with a relative slack ~1e6 times f64 rounding (see `lloyd_with_labels`).
-    let proven = |u: f64, z: f64| u + 1e-9 * (u + z.abs()) < z;
     let flagged: Vec<Vec<u32>> = labels
         .par_chunks_mut(BLOCK)
         .zip(upper.par_chunks_mut(BLOCK))
         .zip(lower.par_chunks_mut(BLOCK))
         .enumerate()
         .map(|(b, ((lab, up), lo))| {
+            let blk = Block {
+                x,
+                c,
+                mv: &mv,
+                nbs: &nbs,
+                start: b * BLOCK,
+            };
             with_avx2(
                 #[inline(always)]
-                || {
-                    let mut f = Vec::new();
-                    for (t, ((la, u), l)) in lab
-                        .iter_mut()
-                        .zip(up.iter_mut())
-                        .zip(lo.iter_mut())
-                        .enumerate()
-                    {
-                        let a = *la as usize;
-                        *u += mv[a];
-                        *l -= if a == arg { m2 } else { m1 };
-                        let (half, ref list, beyond) = nbs[a];
-                        let z = half.max(*l);
-                        if proven(*u, z) {
-                            continue;
-                        }
-                        let i = b * BLOCK + t;
-                        let xr = x.row(i);
-                        let ea = sq_dist_f64(xr, c.row(a));
-                        let ua = ea.sqrt() * (1.0 + 1e-12);
-                        *u = ua;
-                        if proven(ua, z) {
-                            continue;
-                        }
-                        // Centres farther than `lim` from c_a are provably farther from x than
-                        // c_a by a relative margin well above rounding.
-                        let lim = 2.0 * ua * (1.0 + 1e-9);
-                        let mut next = beyond;
-                        let mut best = (ea, a as u32);
-                        let mut second = f64::INFINITY;
-                        for &(dj, j) in list.iter() {
-                            if dj >= lim {
-                                next = dj;
-                                break;
-                            }
-                            let e = sq_dist_f64(xr, c.row(j as usize));
-                            // Lowest index on exact ties, as in `nearest`.
-                            if e < best.0 || (e == best.0 && j < best.1) {
-                                second = best.0;
-                                best = (e, j);
-                            } else if e < second {
-                                second = e;
-                            }
-                        }
-                        if next < lim {
-                            // The radius runs past the stored neighbours: full product.
-                            f.push(i as u32);
-                            continue;
-                        }
-                        *la = best.1;
-                        *u = best.0.sqrt() * (1.0 + 1e-12);
-                        let lb = second.sqrt().min(next - ua) * (1.0 - 1e-9);
-                        *l = if lb.is_finite() { lb.max(0.0) } else { 0.0 };
-                    }
-                    f
+                || match x.dim {
+                    1 => blk.scan::<1>(lab, up, lo),
+                    2 => blk.scan::<2>(lab, up, lo),
+                    3 => blk.scan::<3>(lab, up, lo),
+                    4 => blk.scan::<4>(lab, up, lo),
+                    5 => blk.scan::<5>(lab, up, lo),
+                    6 => blk.scan::<6>(lab, up, lo),
+                    7 => blk.scan::<7>(lab, up, lo),
+                    8 => blk.scan::<8>(lab, up, lo),
+                    _ => blk.scan::<0>(lab, up, lo),
                 },
             )
         })
@@ -604,18 +656,124 @@ fn hamerly_step(
     }
 }
 
+/// The shared inputs of one row block of [`hamerly_step`]'s per-point pass.
+struct Block<'a> {
+    x: &'a Features,
+    c: &'a Features,
+    /// Centre movements, rounded up.
+    mv: &'a [f64],
+    nbs: &'a [Nb],
+    /// First row of the block.
+    start: usize,
+}
+
+impl Block<'_> {
+    /// Update the labels and bounds of the block's rows (see [`hamerly_step`]); returns the rows
+    /// left for the blocked product. `D` is the row width when known at compile time (0: the
+    /// runtime width), so that the 5-D distances of the SG vocabulary unroll.
+    #[inline(always)]
+    fn scan<const D: usize>(&self, lab: &mut [u32], up: &mut [f64], lo: &mut [f64]) -> Vec<u32> {
+        let (x, c, mv, nbs) = (self.x, self.c, self.mv, self.nbs);
+        let d = if D > 0 { D } else { x.dim };
+        // Skip test with a relative slack ~1e6 times f64 rounding (see `lloyd_with_labels`).
+        let proven = |u: f64, z: f64| u + 1e-9 * (u + z.abs()) < z;
+        let mut f = Vec::new();
+        for (t, ((la, u), l)) in lab
+            .iter_mut()
+            .zip(up.iter_mut())
+            .zip(lo.iter_mut())
+            .enumerate()
+        {
+            let a = *la as usize;
+            let nb = &nbs[a];
+            *u += mv[a];
+            let lold = *l;
+            *l = nb.lower(lold, *u);
+            let (half, list, beyond) = (nb.half, &nb.list, nb.beyond);
+            let z = half.max(*l);
+            if proven(*u, z) {
+                continue;
+            }
+            let i = self.start + t;
+            let xr = &x.data[i * d..i * d + d];
+            let ea = sq_dist_f64(xr, &c.data[a * d..a * d + d]);
+            let ua = ea.sqrt() * (1.0 + 1e-12);
+            *u = ua;
+            // A tighter upper bound also tightens the distance steps of the bound.
+            *l = nb.lower(lold, ua);
+            let z = half.max(*l);
+            if proven(ua, z) {
+                continue;
+            }
+            // Centres farther than `lim` from c_a are provably farther from x than
+            // c_a by a relative margin well above rounding.
+            let lim = 2.0 * ua * (1.0 + 1e-9);
+            let mut next = beyond;
+            let mut best = (ea, a as u32);
+            let mut second = f64::INFINITY;
+            for &(dj, j) in list.iter() {
+                if dj >= lim {
+                    next = dj;
+                    break;
+                }
+                let e = sq_dist_f64(xr, &c.data[j as usize * d..j as usize * d + d]);
+                // Lowest index on exact ties, as in `nearest`.
+                if e < best.0 || (e == best.0 && j < best.1) {
+                    second = best.0;
+                    best = (e, j);
+                } else if e < second {
+                    second = e;
+                }
+            }
+            if next < lim {
+                // The radius runs past the stored neighbours: full product.
+                f.push(i as u32);
+                continue;
+            }
+            *la = best.1;
+            *u = best.0.sqrt() * (1.0 + 1e-12);
+            let lb = second.sqrt().min(next - ua) * (1.0 - 1e-9);
+            *l = if lb.is_finite() { lb.max(0.0) } else { 0.0 };
+        }
+        f
+    }
+}
+
+/// Per-cluster sums (f64, in row order) and counts of the rows of `x`; `D` is the row width when
+/// known at compile time (0: runtime), which unrolls the inner loop for low-dimensional data.
+#[inline(always)]
+fn accumulate<const D: usize>(
+    x: &Features,
+    labels: &[u32],
+    sums: &mut [f64],
+    counts: &mut [usize],
+) {
+    let d = if D > 0 { D } else { x.dim };
+    for (r, &l) in x.data.chunks_exact(d).zip(labels) {
+        let l = l as usize;
+        counts[l] += 1;
+        for (s, &v) in sums[l * d..l * d + d].iter_mut().zip(&r[..d]) {
+            *s += v as f64;
+        }
+    }
+}
+
 /// Means of the assigned points in f64; an empty cluster takes the point farthest from its centre
 /// (the point leaves its old cluster, as in scikit-learn's relocation).
 fn update_centroids(x: &Features, labels: &[u32], cur: &Features, k: usize) -> Features {
     let d = x.dim;
     let mut sums = vec![0.0f64; k * d];
     let mut counts = vec![0usize; k];
-    for (r, &l) in x.iter_rows().zip(labels) {
-        let l = l as usize;
-        counts[l] += 1;
-        for (s, &v) in sums[l * d..(l + 1) * d].iter_mut().zip(r) {
-            *s += v as f64;
-        }
+    match d {
+        1 => accumulate::<1>(x, labels, &mut sums, &mut counts),
+        2 => accumulate::<2>(x, labels, &mut sums, &mut counts),
+        3 => accumulate::<3>(x, labels, &mut sums, &mut counts),
+        4 => accumulate::<4>(x, labels, &mut sums, &mut counts),
+        5 => accumulate::<5>(x, labels, &mut sums, &mut counts),
+        6 => accumulate::<6>(x, labels, &mut sums, &mut counts),
+        7 => accumulate::<7>(x, labels, &mut sums, &mut counts),
+        8 => accumulate::<8>(x, labels, &mut sums, &mut counts),
+        _ => accumulate::<0>(x, labels, &mut sums, &mut counts),
     }
     let empty: Vec<usize> = (0..k).filter(|&j| counts[j] == 0).collect();
     if !empty.is_empty() {
@@ -861,6 +1019,31 @@ mod tests {
             assert_eq!(labels, nearest(&x, &fast.centroids).0, "k = {k}");
             assert_eq!(fast, slow, "k = {k}");
         }
+    }
+
+    #[test]
+    fn parallel_restarts_keep_the_first_lowest_inertia() {
+        let (x, _) = blobs(5, 80, 5, 2.5, 13);
+        let p = KMeansParams {
+            k: 12,
+            restarts: 4,
+            seed: 5,
+            ..Default::default()
+        };
+        let tol_abs = p.tolerance * mean_column_variance(&x);
+        // The serial reference: restarts in order, a later one wins only when strictly better.
+        let mut best: Option<KMeans> = None;
+        let mut inertias = Vec::new();
+        for r in 0..p.restarts {
+            let init = plus_plus(&x, p.k, &mut restart_rng(p.seed, r as u64));
+            let run = lloyd_with_labels(&x, init, p.iterations, tol_abs).0;
+            inertias.push(run.inertia);
+            if best.as_ref().is_none_or(|b| run.inertia < b.inertia) {
+                best = Some(run);
+            }
+        }
+        assert!(inertias.windows(2).any(|w| w[0] != w[1]), "restarts agree");
+        assert_eq!(KMeans::fit(&x, &p).unwrap(), best.unwrap());
     }
 
     #[test]

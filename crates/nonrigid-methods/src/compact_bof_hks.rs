@@ -135,13 +135,22 @@ pub fn feature_points(
     let adj = one_rings(mesh);
     let rings: Vec<Vec<u32>> = (0..n).map(|v| k_ring(&adj, v, p.ring)).collect();
     let mut count = vec![0u32; n];
-    for j in 0..m {
-        for v in 0..n {
-            let h = hks[v * m + j];
-            if !rings[v].is_empty() && rings[v].iter().all(|&u| hks[u as usize * m + j] < h) {
-                count[v] += 1;
+    // Vertex-major: each ring vertex's whole row is compared at once (contiguous, vectorised)
+    // instead of one scale at a time with a strided gather per neighbour.
+    let mut is_max = vec![true; m];
+    for v in 0..n {
+        if rings[v].is_empty() {
+            continue;
+        }
+        let hv = &hks[v * m..(v + 1) * m];
+        is_max.iter_mut().for_each(|b| *b = true);
+        for &u in &rings[v] {
+            let hu = &hks[u as usize * m..(u as usize + 1) * m];
+            for ((b, &a), &h) in is_max.iter_mut().zip(hu).zip(hv) {
+                *b &= a < h;
             }
         }
+        count[v] = is_max.iter().filter(|&&b| b).count() as u32;
     }
     let mut cand: Vec<usize> = (0..n).filter(|&v| count[v] > 0).collect();
     // Most persistent first; ties by index keep the order deterministic.
@@ -200,6 +209,26 @@ pub fn compact_indices(d: usize, m: usize) -> Vec<usize> {
 pub fn compact_descriptor(hks: &[f64], m: usize, v: usize, idx: &[usize]) -> Vec<f64> {
     let h = normalised(&hks[v * m..(v + 1) * m]);
     idx.iter().map(|&j| h[j]).collect()
+}
+
+/// The L2 norm of every `m`-wide row of an f32 HKS, summed in f64 as [`normalised`] sums.
+pub fn row_norms(hks: &[f32], m: usize) -> Vec<f64> {
+    hks.chunks_exact(m)
+        .map(|r| r.iter().map(|&x| x as f64 * x as f64).sum::<f64>().sqrt())
+        .collect()
+}
+
+/// [`compact_descriptor`] of every row of an f32 HKS as f32, bit for bit, without a per-vertex
+/// allocation or an f64 copy of the whole signature (`norms` from [`row_norms`]).
+pub fn compact_rows(hks: &[f32], m: usize, norms: &[f64], idx: &[usize]) -> Vec<f32> {
+    let mut out = Vec::with_capacity(norms.len() * idx.len());
+    for (r, &nr) in hks.chunks_exact(m).zip(norms) {
+        out.extend(idx.iter().map(|&j| {
+            let x = r[j] as f64;
+            (if nr > 0.0 { x / nr } else { x }) as f32
+        }));
+    }
+    out
 }
 
 /// The CompactBoFHKS family: all four runs share HKS, feature points and quantisation passes.
@@ -318,14 +347,12 @@ impl Family for CompactBofHks {
         // Pass 2: every vertex quantised.
         let bofs = ctx.per_shape("CompactBoFHKS quantisation", shapes, |i, mesh, hash| {
             let s = shared_signatures(ctx, i, mesh, hash, p.k)?;
-            let h = to_f64(&s.hks);
+            // Each row's norm once for all the runs.
+            let norms = row_norms(&s.hks, m);
             idx.iter()
                 .zip(&books)
                 .map(|(ix, book)| {
-                    let data: Vec<f32> = (0..s.n)
-                        .flat_map(|v| compact_descriptor(&h, m, v, ix))
-                        .map(|x| x as f32)
-                        .collect();
+                    let data = compact_rows(&s.hks, m, &norms, ix);
                     let x = Features::new(data, ix.len()).map_err(|e| MethodError::BadMesh {
                         index: i,
                         reason: e.to_string(),
@@ -347,5 +374,93 @@ impl Family for CompactBofHks {
                 notes: notes.clone(),
             })
             .collect())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A `w x w` grid of vertices, two triangles per cell, with a pseudo-random HKS.
+    fn grid(w: usize, m: usize) -> (TriMesh, Vec<f64>) {
+        let mut pos = Vec::new();
+        for y in 0..w {
+            for x in 0..w {
+                pos.push([x as f64, y as f64, 0.0]);
+            }
+        }
+        let mut tris = Vec::new();
+        for y in 0..w - 1 {
+            for x in 0..w - 1 {
+                let v = (y * w + x) as u32;
+                let w32 = w as u32;
+                tris.push([v, v + 1, v + w32]);
+                tris.push([v + 1, v + w32 + 1, v + w32]);
+            }
+        }
+        let mut state = 12345u64;
+        let hks = (0..w * w * m)
+            .map(|_| {
+                state = state
+                    .wrapping_mul(6364136223846793005)
+                    .wrapping_add(1442695040888963407);
+                // Few distinct values, so that ties (which are not maxima) occur.
+                ((state >> 33) % 7) as f64
+            })
+            .collect();
+        (TriMesh::new(pos, tris).unwrap(), hks)
+    }
+
+    #[test]
+    fn maxima_counts_match_the_scale_major_definition() {
+        let m = 9;
+        let (mesh, hks) = grid(9, m);
+        let p = CompactParams {
+            min_scales: 2,
+            ..CompactParams::default()
+        };
+        // Reference: at each scale, a strict maximum over the 2-ring.
+        let adj = one_rings(&mesh);
+        let n = mesh.num_vertices();
+        let mut count = vec![0u32; n];
+        for j in 0..m {
+            for (v, c) in count.iter_mut().enumerate() {
+                let ring = k_ring(&adj, v, 2);
+                if ring
+                    .iter()
+                    .all(|&u| hks[u as usize * m + j] < hks[v * m + j])
+                {
+                    *c += 1;
+                }
+            }
+        }
+        let fps = feature_points(&mesh, &hks, m, &p);
+        assert!(fps.len() > 1, "too easy a case");
+        for f in &fps {
+            assert_eq!(f.scales, count[f.vertex as usize]);
+            assert!(f.scales >= 2);
+        }
+    }
+
+    #[test]
+    fn compact_rows_equal_compact_descriptor_bit_for_bit() {
+        let m = 100;
+        let (_, h) = grid(5, m);
+        let mut hks: Vec<f32> = h.iter().map(|&v| (0.1 + v * 0.37) as f32).collect();
+        hks[3 * m..4 * m].iter_mut().for_each(|v| *v = 0.0);
+        let h64 = to_f64(&hks);
+        let norms = row_norms(&hks, m);
+        for d in DIMS {
+            let ix = compact_indices(d, m);
+            let rows = compact_rows(&hks, m, &norms, &ix);
+            let want: Vec<f32> = (0..25)
+                .flat_map(|v| compact_descriptor(&h64, m, v, &ix))
+                .map(|x| x as f32)
+                .collect();
+            assert_eq!(
+                rows.iter().map(|v| v.to_bits()).collect::<Vec<_>>(),
+                want.iter().map(|v| v.to_bits()).collect::<Vec<_>>()
+            );
+        }
     }
 }

@@ -339,9 +339,21 @@ mod pipeline {
         std::fs::remove_file(one.path()).unwrap();
         let third = cached_run();
         for k in 0..2 {
-            assert_eq!(want[k].descriptors, first[k].descriptors, "{}", want[k].name);
-            assert_eq!(want[k].descriptors, second[k].descriptors, "{}", want[k].name);
-            assert_eq!(want[k].descriptors, third[k].descriptors, "{}", want[k].name);
+            assert_eq!(
+                want[k].descriptors, first[k].descriptors,
+                "{}",
+                want[k].name
+            );
+            assert_eq!(
+                want[k].descriptors, second[k].descriptors,
+                "{}",
+                want[k].name
+            );
+            assert_eq!(
+                want[k].descriptors, third[k].descriptors,
+                "{}",
+                want[k].name
+            );
         }
     }
 

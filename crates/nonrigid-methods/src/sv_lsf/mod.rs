@@ -418,7 +418,9 @@ impl SvLsf {
                 let per_shape = p.gmm_samples.div_ceil(n).clamp(1, np);
                 let mut data = Vec::with_capacity(n * per_shape * q);
                 for (i, f) in lsf64.iter().enumerate() {
-                    let f = f.as_ref().expect("LSF-64 computed when the GMM is not cached");
+                    let f = f
+                        .as_ref()
+                        .expect("LSF-64 computed when the GMM is not cached");
                     for r in pick(f.rows(), per_shape, seeds[i] ^ 0x6e3) {
                         data.extend_from_slice(f.row(r));
                     }
