@@ -6,13 +6,15 @@
 //! Per mesh (paper 5.1, with the readings of `shared/methods/cards.md` card 9):
 //! 1. `n = 1600` samples by farthest-point sampling of the vertices (all vertices when the mesh
 //!    has fewer), seeded;
-//! 2. all pairwise geodesic distances between them by fast marching on the mesh
-//!    ([`nonrigid_mesh::geodesic`]; graph Dijkstra overestimates by up to ~10% on irregular
-//!    meshes). Each pair comes from one of its two solves (the one earlier in the solver's
-//!    sweep order, which lets the others stop early: [`GeodesicSolver::matrix`]) instead of
-//!    the mean `(D + D^T) / 2` of both; the two differ by the scheme's asymmetry, well under
-//!    its 1-2% error. The 1,600 solves run in parallel (rayon), one reusable solver state per
-//!    thread, and only the sample-to-sample distances are kept;
+//! 2. all pairwise geodesic distances between them, by default by the heat method
+//!    ([`GeodesicBackend::Heat`], see below), or by fast marching on the mesh
+//!    ([`nonrigid_mesh::geodesic`]; graph Dijkstra would overestimate by up to ~10% on irregular
+//!    meshes). With fast marching each pair comes from
+//!    one of its two solves (the one earlier in the solver's sweep order, which lets the others
+//!    stop early: [`GeodesicSolver::matrix`]) instead of the mean `(D + D^T) / 2` of both; the two
+//!    differ by the scheme's asymmetry, well under its 1-2% error. The 1,600 solves run in parallel
+//!    (rayon), one reusable solver state per thread, and only the sample-to-sample distances are
+//!    kept;
 //! 3. the `n (n - 1) / 2` values `D_ij`, `i < j`, in a 200-bin histogram over `[0, max D]`,
 //!    divided by the number of values so that it sums to 1. Normalising by the maximum makes the
 //!    descriptor scale invariant.
@@ -26,6 +28,21 @@
 //! The fixed-range histogram is written here because the binning is part of the method's
 //! definition (values at the maximum fall in the last bin).
 //!
+//! Geodesic backend ([`SnuParams::backend`]): [`GeodesicBackend::Heat`] uses
+//! [`nonrigid_spectral::heat_geodesic`] (Crane, Weischedel and Wardetzky 2013, `t = h^2`), the
+//! matrix symmetrised as `(D + D^T) / 2` since the heat method is not exactly symmetric. On the
+//! 10,046-vertex `synth-50x24/T1.off`, 1,600 samples, 2 threads (example `bench_heat`, three
+//! runs), it took 1.5-1.8 s of CPU against 4.0-4.7 s for fast marching (2.5-2.7x less); its
+//! distances differ from fast marching's by 0.86% on average (95th percentile 2.2%) and the two
+//! 200-bin histograms by 0.018 in L1. On the default synthetic benchmark (120 meshes of about 3K
+//! vertices) the `track` command's SNU_1/SNU_2 took 60 s of CPU against 165 s, with retrieval
+//! as good (SNU_1 NN 0.892 vs 0.875, DCG 0.868 vs 0.860; SNU_2 NN 0.892 vs 0.900, DCG 0.859 vs
+//! 0.856). Against exact great-circle distances on a sphere the heat method errs by 0.75% on
+//! average, fast marching by 0.12%: both far below the histogram's bin width (0.5% of the
+//! maximum). The heat method is therefore the default, since it is what brings SNU on 1,200
+//! meshes of 10K vertices near the 30-minute budget; `NONRIGID_SNU_GEODESIC=fmm` selects fast
+//! marching for the registry's family (the cache key and the run's parameters record which).
+//!
 //! [`GeodesicSolver::matrix`]: nonrigid_mesh::geodesic::GeodesicSolver::matrix
 
 use crate::family::{Context, Family, MethodError, RunResult, ShapeSet};
@@ -36,6 +53,27 @@ use std::sync::Arc;
 /// The runs this family produces.
 pub const RUNS: [&str; 2] = ["SNU_1", "SNU_2"];
 
+/// How SNU computes the geodesic distance matrix.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum GeodesicBackend {
+    /// Fast marching ([`nonrigid_mesh::geodesic::GeodesicSolver::matrix`]), the more accurate.
+    FastMarching,
+    /// The heat method ([`nonrigid_spectral::heat_geodesic::HeatGeodesics`]), symmetrised; the
+    /// default (2.5-2.7x less CPU at 10K vertices, retrieval as good).
+    #[default]
+    Heat,
+}
+
+impl GeodesicBackend {
+    /// Short name used in the cache key and the run's parameters.
+    pub fn name(self) -> &'static str {
+        match self {
+            GeodesicBackend::FastMarching => "fmm",
+            GeodesicBackend::Heat => "heat",
+        }
+    }
+}
+
 /// Parameters of the SNU descriptor.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SnuParams {
@@ -43,6 +81,8 @@ pub struct SnuParams {
     pub samples: usize,
     /// Histogram bins over `[0, max distance]`.
     pub bins: usize,
+    /// The geodesic solver.
+    pub backend: GeodesicBackend,
 }
 
 impl Default for SnuParams {
@@ -50,6 +90,7 @@ impl Default for SnuParams {
         SnuParams {
             samples: 1600,
             bins: 200,
+            backend: GeodesicBackend::Heat,
         }
     }
 }
@@ -92,7 +133,10 @@ pub fn range_histogram(
     h
 }
 
-/// The SNU descriptor of one mesh: FPS samples, fast-marching GDM, normalised histogram.
+/// The SNU descriptor of one mesh: FPS samples, GDM by the chosen backend, normalised histogram.
+///
+/// Errors: fewer than 2 samples; with the heat backend, a mesh the heat operators reject
+/// (an unreferenced vertex, no area).
 pub fn snu_descriptor(
     mesh: &TriMesh,
     params: &SnuParams,
@@ -105,7 +149,15 @@ pub fn snu_descriptor(
             "SNU needs at least 2 samples, the mesh gives {n}"
         )));
     }
-    let d = nonrigid_mesh::geodesic::geodesic_matrix(mesh, &samples);
+    let d = match params.backend {
+        GeodesicBackend::FastMarching => nonrigid_mesh::geodesic::geodesic_matrix(mesh, &samples),
+        GeodesicBackend::Heat => {
+            let pts: Vec<usize> = samples.iter().map(|&s| s as usize).collect();
+            nonrigid_spectral::heat_geodesic::HeatGeodesics::new(mesh)
+                .and_then(|h| h.symmetric_matrix(&pts))
+                .map_err(|e| MethodError::Failed(format!("heat geodesics: {e}")))?
+        }
+    };
     Ok(histogram_of_gdm(&d, n, params.bins))
 }
 
@@ -154,9 +206,14 @@ impl Family for Snu {
 
     fn params(&self) -> String {
         format!(
-            "{} farthest-point samples (all vertices if fewer), fast-marching geodesics, \
+            "{} farthest-point samples (all vertices if fewer), {} geodesics, \
              {}-bin histogram over [0, max], sum 1; SNU_1 L2, SNU_2 1 - Pearson r",
-            self.params.samples, self.params.bins
+            self.params.samples,
+            match self.params.backend {
+                GeodesicBackend::FastMarching => "fast-marching",
+                GeodesicBackend::Heat => "heat-method",
+            },
+            self.params.bins
         )
     }
 
@@ -169,8 +226,11 @@ impl Family for Snu {
         let p = self.params;
         let descs = ctx.per_shape("geodesic histograms", shapes, |i, mesh, hash| {
             let key = format!(
-                "snu-v2;mesh={hash};samples={};bins={};seed={}",
-                p.samples, p.bins, ctx.seed
+                "snu-v3;mesh={hash};samples={};bins={};seed={};geodesic={}",
+                p.samples,
+                p.bins,
+                ctx.seed,
+                p.backend.name()
             );
             ctx.cached("snu", &key, || snu_descriptor(mesh, &p, ctx.seed))
                 .map_err(|e| match e {
@@ -216,9 +276,15 @@ impl Family for Snu {
     }
 }
 
-/// The SNU family.
+/// The SNU family; the environment variable `NONRIGID_SNU_GEODESIC=fmm` selects fast marching
+/// instead of the heat method (for comparing the two on a benchmark with the `track` command; the
+/// cache key and the run's parameters record the choice).
 pub fn family() -> Option<Box<dyn Family>> {
-    Some(Box::new(Snu::default()))
+    let mut params = SnuParams::default();
+    if std::env::var("NONRIGID_SNU_GEODESIC").is_ok_and(|v| v == "fmm") {
+        params.backend = GeodesicBackend::FastMarching;
+    }
+    Some(Box::new(Snu { params }))
 }
 
 #[cfg(test)]
@@ -267,6 +333,7 @@ mod tests {
         let all = SnuParams {
             samples: 1600, // > 200 vertices: every vertex, so the samples follow the motion
             bins: 200,
+            ..SnuParams::default()
         };
         let a = snu_descriptor(&m, &all, 3).unwrap();
         let b = snu_descriptor(&moved(&m), &all, 3).unwrap();
@@ -281,6 +348,7 @@ mod tests {
         let fps = SnuParams {
             samples: 120,
             bins: 200,
+            ..SnuParams::default()
         };
         let a = snu_descriptor(&m, &fps, 3).unwrap();
         let b = snu_descriptor(&moved(&m), &fps, 3).unwrap();
@@ -305,5 +373,46 @@ mod tests {
         let m2 = r[1].matrix();
         assert!(m1[1] < 1e-3 && m2[1] < 1e-3, "{} {}", m1[1], m2[1]);
         assert_eq!(m1[0], 0.0);
+    }
+
+    #[test]
+    fn heat_backend_close_to_fast_marching() {
+        // Same samples, two solvers: the histograms differ only by the solvers' O(h) errors,
+        // well under the difference to another shape (0.057 vs 0.150 in L1 when written); the
+        // heat histogram sums to 1 and is rigid invariant.
+        let m = nonrigid_mesh::primitives::torus(1.0, 0.35, 72, 24);
+        let fmm = SnuParams {
+            samples: 200,
+            bins: 20, // coarse bins: 1,000 pairs a bin, so sampling noise is small
+            backend: GeodesicBackend::FastMarching,
+        };
+        let heat = SnuParams {
+            backend: GeodesicBackend::Heat,
+            ..fmm
+        };
+        let a = snu_descriptor(&m, &fmm, 3).unwrap();
+        let b = snu_descriptor(&m, &heat, 3).unwrap();
+        let sum: f64 = b.histogram.iter().map(|&v| v as f64).sum();
+        assert!((sum - 1.0).abs() < 1e-5, "sum {sum}");
+        assert_eq!(b.unreachable_pairs, 0);
+        let sphere = nonrigid_mesh::primitives::icosphere(4);
+        let c = snu_descriptor(&sphere, &heat, 3).unwrap();
+        let solvers = Distance::L1.eval(&a.histogram, &b.histogram);
+        let shapes = Distance::L1.eval(&b.histogram, &c.histogram);
+        assert!(
+            solvers < 0.1 && solvers < 0.5 * shapes,
+            "fmm vs heat {solvers}, other shape {shapes}"
+        );
+        let all = SnuParams {
+            samples: 100_000,
+            ..heat
+        };
+        let small = nonrigid_mesh::primitives::torus(1.0, 0.35, 20, 10);
+        let d = snu_descriptor(&small, &all, 0).unwrap();
+        let e = snu_descriptor(&moved(&small), &all, 0).unwrap();
+        assert!(Distance::L1.eval(&d.histogram, &e.histogram) < 1e-3);
+        // The backend shows in the parameters (and so in the report).
+        let f = Snu { params: heat };
+        assert!(f.params().contains("heat-method"));
     }
 }

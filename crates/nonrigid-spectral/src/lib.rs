@@ -21,6 +21,7 @@
 
 pub mod eigen;
 pub mod error;
+pub mod heat_geodesic;
 pub mod laplacian;
 pub mod signatures;
 

@@ -1,0 +1,508 @@
+//! Geodesic distances by the heat method (K. Crane, C. Weischedel and M. Wardetzky, "Geodesics in
+//! heat: a new approach to computing distance based on heat flow", ACM TOG 32(5), 2013), batched
+//! over sources so that each factorisation serves many right-hand sides at once.
+//!
+//! The equations are those of the paper's section 3 (Algorithm 1 and its triangle-mesh
+//! discretisation); per mesh, once:
+//! - `L` the cotangent stiffness and `M` the lumped barycentric mass of [`crate::laplacian`]
+//!   (our `L` is the paper's `-L_C`, positive semi-definite);
+//! - `t = h^2` with `h` the mean edge length (the paper's `t = m h^2` with `m = 1`);
+//! - sparse Cholesky factors of `M + t L` (the backward-Euler heat step `(A - t L_C) u = u_0`
+//!   with `A = M`) and of `L + eps M`, where `eps = 1e-10 tr(L) / tr(M)` regularises the constant
+//!   mode of every connected component at once. The divergence below sums to zero on each
+//!   component, so the regularisation only moves each component's solution by a constant, which
+//!   the final shift removes; on the lowest non-constant mode it changes the solution by a
+//!   relative `eps / lambda_1` (estimated `1e-6` on a 10K-vertex mesh).
+//!
+//! Per block of sources (one dense right-hand side, vertex-major, solved in place by faer's
+//! multi-column triangular solves; blocks in parallel over rayon):
+//! 1. `(M + t L) u = delta_s` (Algorithm 1, step I, `u_0` the Kronecker delta);
+//! 2. per face `X = -grad u / |grad u|` with `grad u = sum_i u_i (N x e_i) / (2 A_f)`
+//!    (step II), `X = 0` where the gradient vanishes;
+//! 3. the integrated divergence `b_i = sum_f A_f grad(phi_i) . X_f`, the weak form of the
+//!    paper's cotangent divergence formula (the same numbers, with our sign of `L`);
+//! 4. `(L + eps M) phi = b` (step III, the paper's `L_C phi = b`), then `phi - phi(s)` on the
+//!    source's component, clamped at 0, and `f64::INFINITY` on the other components.
+//!
+//! Accuracy: the heat method's error is `O(h)` at `t = h^2` (the paper's convergence
+//! discussion; larger within a few rings of the source, where the smoothed distance is rounded,
+//! and near a boundary, where the Neumann condition bends the isolines). It is not exactly
+//! symmetric: `d(i, j)` and `d(j, i)` come from different solves;
+//! [`HeatGeodesics::symmetric_matrix`] averages the two.
+//!
+//! Cost (example `bench_heat`, 1,600 farthest-point samples, 2 threads, CPU user+sys): on the
+//! 10,046-vertex `synth-50x24/T1.off` 1.5-1.8 s for the full `1600 x 1600` matrix (blocks of 16)
+//! against 4.0-4.7 s for fast marching, mean relative difference 0.86% (95th percentile 2.2%); on
+//! the unit icosphere of 10,242 vertices 1.6-2.1 s against 2.9-3.2 s, mean error against the
+//! great-circle distance 0.75% (fast marching: 0.12%). About 80% of it is faer's triangular solves
+//! (faer picks its simplicial factorisation here; forcing the supernodal one was no faster), the
+//! rest the per-face gradient and divergence. Blocks of 16 sources measured faster than 32-256 (the
+//! `n x 16` right-hand side stays in cache).
+
+use crate::laplacian;
+use crate::SpectralError;
+use faer::dyn_stack::{MemBuffer, MemStack};
+use faer::sparse::linalg::cholesky::{factorize_symbolic_cholesky, LltRef, SymbolicCholesky};
+use faer::sparse::{SparseColMat, SparseColMatRef};
+use faer::{Conj, MatMut, Par, Side};
+use nonrigid_mesh::trimesh::{cross, norm, sub};
+use nonrigid_mesh::TriMesh;
+use rayon::prelude::*;
+
+/// Default number of sources solved together in one dense right-hand side.
+pub const DEFAULT_BLOCK: usize = 16;
+
+/// A sparse Cholesky factor (faer, AMD ordering, supernodal or simplicial as faer chooses).
+struct Factor {
+    symbolic: SymbolicCholesky<usize>,
+    values: Vec<f64>,
+}
+
+impl Factor {
+    fn new(k: SparseColMatRef<'_, usize, f64>, what: &str) -> Result<Self, SpectralError> {
+        let ferr =
+            |e: String| SpectralError::InvalidMesh(format!("sparse Cholesky of {what}: {e}"));
+        // faer picks simplicial for these meshes; forcing supernodal measured no faster.
+        let symbolic = factorize_symbolic_cholesky(
+            k.symbolic(),
+            Side::Lower,
+            Default::default(),
+            Default::default(),
+        )
+        .map_err(|e| ferr(format!("{e:?}")))?;
+        let mut values = vec![0.0f64; symbolic.len_val()];
+        // Sequential: SNU calls this from a per-mesh parallel loop already.
+        let par = Par::Seq;
+        let mut buf = MemBuffer::try_new(
+            symbolic.factorize_numeric_llt_scratch::<f64>(par, Default::default()),
+        )
+        .map_err(|e| ferr(format!("{e:?}")))?;
+        symbolic
+            .factorize_numeric_llt::<f64>(
+                &mut values,
+                k,
+                Side::Lower,
+                Default::default(),
+                par,
+                MemStack::new(&mut buf),
+                Default::default(),
+            )
+            .map_err(|e| ferr(format!("{e:?}")))?;
+        Ok(Factor { symbolic, values })
+    }
+
+    /// Solves `K x = rhs` in place, sequentially (the caller parallelises over blocks).
+    fn solve(&self, rhs: MatMut<'_, f64>) {
+        let llt = LltRef::new(&self.symbolic, &self.values);
+        let mut buf = MemBuffer::new(
+            self.symbolic
+                .solve_in_place_scratch::<f64>(rhs.ncols(), Par::Seq),
+        );
+        llt.solve_in_place_with_conj(Conj::No, rhs, Par::Seq, MemStack::new(&mut buf));
+    }
+}
+
+/// `stiffness * a + diag(mass) * b`, same pattern as the stiffness (its diagonal is stored).
+fn combine(
+    stiffness: &SparseColMat<usize, f64>,
+    mass: &[f64],
+    a: f64,
+    b: f64,
+) -> SparseColMat<usize, f64> {
+    let mut k = stiffness.clone();
+    let cp = k.symbolic().col_ptr().to_vec();
+    let ri = k.symbolic().row_idx().to_vec();
+    let vals = k.val_mut();
+    for j in 0..mass.len() {
+        for p in cp[j]..cp[j + 1] {
+            vals[p] *= a;
+            if ri[p] == j {
+                vals[p] += b * mass[j];
+            }
+        }
+    }
+    k
+}
+
+/// The heat method on one mesh: both factorisations and the per-face gradient operators,
+/// ready to answer any number of source/target queries.
+pub struct HeatGeodesics {
+    n: usize,
+    t: f64,
+    heat: Factor,
+    poisson: Factor,
+    faces: Vec<[u32; 3]>,
+    /// Per face, `grad phi_i = (N x e_i) / (2 A)` for its three corners.
+    grad: Vec<[[f64; 3]; 3]>,
+    /// Per face, `A grad phi_i`: the divergence weights.
+    div: Vec<[[f64; 3]; 3]>,
+    /// Connected component of each vertex.
+    component: Vec<u32>,
+    block: usize,
+}
+
+impl std::fmt::Debug for HeatGeodesics {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("HeatGeodesics")
+            .field("n", &self.n)
+            .field("t", &self.t)
+            .field("block", &self.block)
+            .finish_non_exhaustive()
+    }
+}
+
+impl HeatGeodesics {
+    /// Builds the operators and factors `M + t L` and `L + eps M` for `mesh`.
+    ///
+    /// Errors as [`laplacian::cotangent`] (no triangles, non-finite coordinates, an unreferenced
+    /// vertex, zero area) or when a factorisation fails.
+    pub fn new(mesh: &TriMesh) -> Result<Self, SpectralError> {
+        let lb = laplacian::cotangent(mesh)?;
+        let n = lb.n();
+        let (mut sum_len, mut edges) = (0.0, 0usize);
+        let mut grad = Vec::with_capacity(mesh.num_faces());
+        let mut div = Vec::with_capacity(mesh.num_faces());
+        for f in 0..mesh.num_faces() {
+            let p = mesh.corners(f);
+            let c = cross(sub(p[1], p[0]), sub(p[2], p[0]));
+            let twice_area = norm(c);
+            let mut g = [[0.0; 3]; 3];
+            let mut w = [[0.0; 3]; 3];
+            for i in 0..3 {
+                let e = sub(p[(i + 2) % 3], p[(i + 1) % 3]);
+                sum_len += norm(e);
+                edges += 1;
+                // A degenerate face has no gradient; it contributes nothing.
+                if twice_area > 0.0 && twice_area.is_finite() {
+                    let nrm = c.map(|x| x / twice_area);
+                    let r = cross(nrm, e);
+                    g[i] = r.map(|x| x / twice_area);
+                    w[i] = r.map(|x| 0.5 * x);
+                }
+            }
+            grad.push(g);
+            div.push(w);
+        }
+        // Each face's three sides: on a closed mesh every edge twice, so exactly the mean.
+        let h = sum_len / edges as f64;
+        if !(h > 0.0) || !h.is_finite() {
+            return Err(SpectralError::InvalidMesh(format!(
+                "mean edge length is {h}"
+            )));
+        }
+        let t = h * h;
+        let heat = Factor::new(combine(&lb.stiffness, &lb.mass, t, 1.0).as_ref(), "M + tL")?;
+        let trace_l: f64 = {
+            let s = lb.stiffness.symbolic();
+            let (cp, ri) = (s.col_ptr(), s.row_idx());
+            let v = lb.stiffness.val();
+            (0..n)
+                .flat_map(|j| (cp[j]..cp[j + 1]).filter(move |&p| ri[p] == j))
+                .map(|p| v[p])
+                .sum()
+        };
+        let eps = 1e-10 * trace_l / lb.total_area();
+        let poisson = Factor::new(
+            combine(&lb.stiffness, &lb.mass, 1.0, eps).as_ref(),
+            "L + eps M",
+        )?;
+        let comps = nonrigid_mesh::topology::Topology::new(mesh).components();
+        let mut component = vec![0u32; n];
+        for (t, &c) in mesh.triangles.iter().zip(&comps.face_labels) {
+            for &v in t {
+                component[v as usize] = c;
+            }
+        }
+        Ok(HeatGeodesics {
+            n,
+            t,
+            heat,
+            poisson,
+            faces: mesh.triangles.clone(),
+            grad,
+            div,
+            component,
+            block: DEFAULT_BLOCK,
+        })
+    }
+
+    /// Sets how many sources share one dense right-hand side (at least 1).
+    pub fn with_block(mut self, block: usize) -> Self {
+        self.block = block.max(1);
+        self
+    }
+
+    /// Number of vertices.
+    pub fn num_vertices(&self) -> usize {
+        self.n
+    }
+
+    /// The time step `t = h^2`.
+    pub fn time_step(&self) -> f64 {
+        self.t
+    }
+
+    /// Distances from each of `sources` to each of `targets`, `sources.len() x targets.len()`
+    /// row-major; `f64::INFINITY` across components, 0 at the source itself.
+    ///
+    /// Errors when an index is out of range.
+    pub fn distances(
+        &self,
+        sources: &[usize],
+        targets: &[usize],
+    ) -> Result<Vec<f64>, SpectralError> {
+        if let Some(&v) = sources.iter().chain(targets).find(|&&v| v >= self.n) {
+            return Err(SpectralError::InvalidParameter(format!(
+                "vertex {v} out of range (the mesh has {} vertices)",
+                self.n
+            )));
+        }
+        let nt = targets.len();
+        let blocks: Vec<&[usize]> = sources.chunks(self.block).collect();
+        let rows: Vec<Vec<f64>> = blocks
+            .par_iter()
+            .map(|block| self.solve_block(block, targets))
+            .collect();
+        let mut out = Vec::with_capacity(sources.len() * nt);
+        for r in rows {
+            out.extend_from_slice(&r);
+        }
+        Ok(out)
+    }
+
+    /// The symmetric distance matrix between `points`, row-major, `(D + D^T) / 2` of
+    /// [`distances`](Self::distances)`(points, points)`.
+    pub fn symmetric_matrix(&self, points: &[usize]) -> Result<Vec<f64>, SpectralError> {
+        let m = points.len();
+        let mut d = self.distances(points, points)?;
+        for i in 0..m {
+            for j in i + 1..m {
+                let v = 0.5 * (d[i * m + j] + d[j * m + i]);
+                d[i * m + j] = v;
+                d[j * m + i] = v;
+            }
+        }
+        Ok(d)
+    }
+
+    /// One block of sources: heat, normalised gradient, divergence, Poisson, shift.
+    fn solve_block(&self, sources: &[usize], targets: &[usize]) -> Vec<f64> {
+        let (n, b) = (self.n, sources.len());
+        // Row-major (vertex-major, the block's sources contiguous): faer's triangular solves
+        // take any strides, and the per-face work then runs over the sources in the innermost
+        // loop, which vectorises, with no transposes.
+        let mut u = vec![0.0f64; n * b];
+        for (k, &s) in sources.iter().enumerate() {
+            u[s * b + k] = 1.0;
+        }
+        self.heat
+            .solve(MatMut::from_row_major_slice_mut(&mut u, n, b));
+        let mut r = vec![0.0f64; n * b];
+        let (mut xs, mut ys, mut zs) = (vec![0.0f64; b], vec![0.0f64; b], vec![0.0f64; b]);
+        for ((tri, g), w) in self.faces.iter().zip(&self.grad).zip(&self.div) {
+            let (a, bb, c) = (tri[0] as usize, tri[1] as usize, tri[2] as usize);
+            let (ua, ub, uc) = (
+                &u[a * b..(a + 1) * b],
+                &u[bb * b..(bb + 1) * b],
+                &u[c * b..(c + 1) * b],
+            );
+            let it = ua.iter().zip(ub).zip(uc);
+            for ((((&pa, &pb), &pc), x), (y, z)) in it.zip(&mut xs).zip(ys.iter_mut().zip(&mut zs))
+            {
+                let gx = pa * g[0][0] + pb * g[1][0] + pc * g[2][0];
+                let gy = pa * g[0][1] + pb * g[1][1] + pc * g[2][1];
+                let gz = pa * g[0][2] + pb * g[1][2] + pc * g[2][2];
+                let len2 = gx * gx + gy * gy + gz * gz;
+                // X = -grad u / |grad u|; 0 where the gradient vanishes (or is not finite).
+                let s = if len2 > 0.0 && len2 < f64::INFINITY {
+                    -1.0 / len2.sqrt()
+                } else {
+                    0.0
+                };
+                *x = gx * s;
+                *y = gy * s;
+                *z = gz * s;
+            }
+            // b_i += A grad(phi_i) . X, for the three corners.
+            for (corner, &v) in [a, bb, c].iter().enumerate() {
+                let wc = w[corner];
+                let rv = &mut r[v * b..(v + 1) * b];
+                for (o, ((&x, &y), &z)) in rv.iter_mut().zip(xs.iter().zip(&ys).zip(&zs)) {
+                    *o += wc[0] * x + wc[1] * y + wc[2] * z;
+                }
+            }
+        }
+        drop(u);
+        self.poisson
+            .solve(MatMut::from_row_major_slice_mut(&mut r, n, b));
+        let nt = targets.len();
+        let mut out = vec![0.0; b * nt];
+        for (k, &s) in sources.iter().enumerate() {
+            let (base, comp) = (r[s * b + k], self.component[s]);
+            for (o, &v) in out[k * nt..(k + 1) * nt].iter_mut().zip(targets) {
+                *o = if self.component[v] == comp {
+                    (r[v * b + k] - base).max(0.0)
+                } else {
+                    f64::INFINITY
+                };
+            }
+        }
+        out
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nonrigid_mesh::primitives;
+    use nonrigid_mesh::trimesh::dot;
+
+    /// The great-circle distance on the unit sphere between two points projected onto it.
+    fn great_circle(p: [f64; 3], q: [f64; 3]) -> f64 {
+        let c = dot(p, q) / (norm(p) * norm(q));
+        c.clamp(-1.0, 1.0).acos()
+    }
+
+    /// Mean and maximum relative error of the heat distances from `sources` to every vertex at
+    /// least `skip` away (exact distance), against `exact`.
+    fn rel_errors(
+        hg: &HeatGeodesics,
+        sources: &[usize],
+        skip: f64,
+        exact: impl Fn(usize, usize) -> f64,
+    ) -> (f64, f64) {
+        let all: Vec<usize> = (0..hg.num_vertices()).collect();
+        let d = hg.distances(sources, &all).unwrap();
+        let (mut sum, mut max, mut cnt) = (0.0f64, 0.0f64, 0usize);
+        for (k, &s) in sources.iter().enumerate() {
+            for &v in &all {
+                let e = exact(s, v);
+                if e < skip {
+                    continue;
+                }
+                let r = (d[k * all.len() + v] - e).abs() / e;
+                sum += r;
+                max = max.max(r);
+                cnt += 1;
+            }
+        }
+        (sum / cnt as f64, max)
+    }
+
+    #[test]
+    fn sphere_matches_great_circles() {
+        // Icosphere level 4: 2,562 vertices, h about 0.078. The heat method's error is O(h)
+        // (about 1-3% here away from the source): we ask for a mean relative error under 3%
+        // and a maximum under 8% beyond 0.3 rad, where the smoothing near the source is over.
+        let m = primitives::icosphere(4);
+        let hg = HeatGeodesics::new(&m).unwrap();
+        let p = &m.positions;
+        let (mean, max) = rel_errors(&hg, &[0, 100, 777, 2000], 0.3, |a, b| {
+            great_circle(p[a], p[b])
+        });
+        assert!(mean < 0.03 && max < 0.08, "mean {mean} max {max}");
+    }
+
+    #[test]
+    fn flat_grid_matches_euclidean() {
+        // 41 x 41 grid on [0,1]^2, h about 0.027 (diagonals included): the same O(h) mean
+        // bound; the maximum (about 12%, at a source in a corner) is looser because the Neumann
+        // boundary condition bends the isolines near the boundary (paper section 3.4).
+        let m = primitives::grid(40, 40, 1.0, 1.0);
+        let hg = HeatGeodesics::new(&m).unwrap();
+        let p = &m.positions;
+        let centre = (0..m.num_vertices())
+            .min_by(|&a, &b| {
+                let da = norm(sub(p[a], [0.5, 0.5, 0.0]));
+                let db = norm(sub(p[b], [0.5, 0.5, 0.0]));
+                da.total_cmp(&db)
+            })
+            .unwrap();
+        let (mean, max) = rel_errors(&hg, &[centre, 0, 300], 0.15, |a, b| norm(sub(p[a], p[b])));
+        assert!(mean < 0.03 && max < 0.15, "mean {mean} max {max}");
+    }
+
+    #[test]
+    fn zero_at_source_symmetric_and_rigid_invariant() {
+        let m = primitives::torus(1.0, 0.4, 30, 12);
+        let pts: Vec<usize> = (0..m.num_vertices()).step_by(7).collect();
+        let hg = HeatGeodesics::new(&m).unwrap().with_block(5);
+        let d = hg.symmetric_matrix(&pts).unwrap();
+        let k = pts.len();
+        for i in 0..k {
+            assert_eq!(d[i * k + i], 0.0);
+            for j in 0..k {
+                assert_eq!(d[i * k + j], d[j * k + i]);
+                assert!(d[i * k + j].is_finite());
+                if i != j {
+                    assert!(d[i * k + j] > 0.0);
+                }
+            }
+        }
+        // Rotation + translation: same distances up to rounding.
+        let mut r = m.clone();
+        let (c, s) = (0.6f64, 0.8f64);
+        for p in &mut r.positions {
+            let [x, y, z] = *p;
+            *p = [c * x - s * z + 3.0, y - 1.0, s * x + c * z + 0.5];
+        }
+        let d2 = HeatGeodesics::new(&r)
+            .unwrap()
+            .symmetric_matrix(&pts)
+            .unwrap();
+        let worst = d
+            .iter()
+            .zip(&d2)
+            .map(|(a, b)| (a - b).abs())
+            .fold(0.0f64, f64::max);
+        assert!(worst < 1e-8, "rigid motion changed a distance by {worst}");
+        // The block size does not change the result.
+        let d3 = HeatGeodesics::new(&m)
+            .unwrap()
+            .symmetric_matrix(&pts)
+            .unwrap();
+        let worst = d
+            .iter()
+            .zip(&d3)
+            .map(|(a, b)| (a - b).abs())
+            .fold(0.0f64, f64::max);
+        assert!(worst < 1e-10, "block size changed a distance by {worst}");
+    }
+
+    #[test]
+    fn two_components_are_infinitely_apart() {
+        let a = primitives::icosphere(2);
+        let na = a.num_vertices();
+        let mut positions = a.positions.clone();
+        positions.extend(a.positions.iter().map(|p| [p[0] + 5.0, p[1], p[2]]));
+        let mut triangles = a.triangles.clone();
+        triangles.extend(a.triangles.iter().map(|t| t.map(|v| v + na as u32)));
+        let m = TriMesh::new(positions, triangles).unwrap();
+        let hg = HeatGeodesics::new(&m).unwrap();
+        let d = hg.distances(&[0, na + 3], &[0, 5, na, na + 3]).unwrap();
+        assert_eq!(d[0], 0.0);
+        assert!(d[1].is_finite() && d[1] > 0.0);
+        assert!(d[2].is_infinite() && d[3].is_infinite());
+        assert!(d[4].is_infinite() && d[5].is_infinite());
+        assert!(d[6].is_finite() && d[7] == 0.0);
+        // Within each component, the same as the component on its own.
+        let single = HeatGeodesics::new(&a)
+            .unwrap()
+            .distances(&[0], &[5])
+            .unwrap();
+        assert!(
+            (single[0] - d[1]).abs() < 1e-6 * single[0],
+            "{} {}",
+            single[0],
+            d[1]
+        );
+        // Out of range is an error, not a panic.
+        assert!(hg.distances(&[2 * na], &[0]).is_err());
+    }
+
+    #[test]
+    fn bad_mesh_is_an_error() {
+        let m = TriMesh::new(vec![[0.0; 3]; 3], vec![[0, 1, 2]]).unwrap();
+        assert!(HeatGeodesics::new(&m).is_err());
+    }
+}
