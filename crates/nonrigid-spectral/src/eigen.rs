@@ -424,6 +424,38 @@ fn axpy(a: &mut [f64], r: f64, b: &[f64]) {
     a.iter_mut().zip(b).for_each(|(a, b)| *a -= r * b);
 }
 
+/// The symbolic and numeric sparse Cholesky (LLT, AMD ordering, supernodal or simplicial as
+/// faer chooses) of the symmetric positive definite `k`, shared by the eigensolver and the heat
+/// geodesics; errors are faer's, as text.
+pub(crate) fn llt_factor(
+    k: faer::sparse::SparseColMatRef<'_, usize, f64>,
+    par: Par,
+) -> Result<(SymbolicCholesky<usize>, Vec<f64>), String> {
+    let symbolic = factorize_symbolic_cholesky(
+        k.symbolic(),
+        Side::Lower,
+        Default::default(),
+        Default::default(),
+    )
+    .map_err(|e| format!("{e:?}"))?;
+    let mut values = vec![0.0f64; symbolic.len_val()];
+    let mut buf =
+        MemBuffer::try_new(symbolic.factorize_numeric_llt_scratch::<f64>(par, Default::default()))
+            .map_err(|e| format!("{e:?}"))?;
+    symbolic
+        .factorize_numeric_llt::<f64>(
+            &mut values,
+            k,
+            Side::Lower,
+            Default::default(),
+            par,
+            MemStack::new(&mut buf),
+            Default::default(),
+        )
+        .map_err(|e| format!("{e:?}"))?;
+    Ok((symbolic, values))
+}
+
 /// A sparse Cholesky factor of `K = L - sigma M` (faer's supernodal/simplicial LLT, AMD
 /// ordering), solved column-chunk-parallel with sequential kernels: faer's own parallel
 /// solve with a few right-hand sides spent more time in coordination than in the solve.
@@ -437,31 +469,8 @@ impl Factor {
         k: faer::sparse::SparseColMatRef<'_, usize, f64>,
         sigma: f64,
     ) -> Result<Self, SpectralError> {
-        let ferr = |e: String| SpectralError::Factorization { sigma, reason: e };
-        let symbolic = factorize_symbolic_cholesky(
-            k.symbolic(),
-            Side::Lower,
-            Default::default(),
-            Default::default(),
-        )
-        .map_err(|e| ferr(format!("{e:?}")))?;
-        let mut values = vec![0.0f64; symbolic.len_val()];
-        let par = Par::rayon(0);
-        let mut buf = MemBuffer::try_new(
-            symbolic.factorize_numeric_llt_scratch::<f64>(par, Default::default()),
-        )
-        .map_err(|e| ferr(format!("{e:?}")))?;
-        symbolic
-            .factorize_numeric_llt::<f64>(
-                &mut values,
-                k,
-                Side::Lower,
-                Default::default(),
-                par,
-                MemStack::new(&mut buf),
-                Default::default(),
-            )
-            .map_err(|e| ferr(format!("{e:?}")))?;
+        let (symbolic, values) = llt_factor(k, Par::rayon(0))
+            .map_err(|reason| SpectralError::Factorization { sigma, reason })?;
         Ok(Factor { symbolic, values })
     }
 

@@ -42,9 +42,9 @@
 use crate::laplacian;
 use crate::SpectralError;
 use faer::dyn_stack::{MemBuffer, MemStack};
-use faer::sparse::linalg::cholesky::{factorize_symbolic_cholesky, LltRef, SymbolicCholesky};
+use faer::sparse::linalg::cholesky::{LltRef, SymbolicCholesky};
 use faer::sparse::{SparseColMat, SparseColMatRef};
-use faer::{Conj, MatMut, Par, Side};
+use faer::{Conj, MatMut, Par};
 use nonrigid_mesh::trimesh::{cross, norm, sub};
 use nonrigid_mesh::TriMesh;
 use rayon::prelude::*;
@@ -60,34 +60,10 @@ struct Factor {
 
 impl Factor {
     fn new(k: SparseColMatRef<'_, usize, f64>, what: &str) -> Result<Self, SpectralError> {
-        let ferr =
-            |e: String| SpectralError::InvalidMesh(format!("sparse Cholesky of {what}: {e}"));
         // faer picks simplicial for these meshes; forcing supernodal measured no faster.
-        let symbolic = factorize_symbolic_cholesky(
-            k.symbolic(),
-            Side::Lower,
-            Default::default(),
-            Default::default(),
-        )
-        .map_err(|e| ferr(format!("{e:?}")))?;
-        let mut values = vec![0.0f64; symbolic.len_val()];
         // Sequential: SNU calls this from a per-mesh parallel loop already.
-        let par = Par::Seq;
-        let mut buf = MemBuffer::try_new(
-            symbolic.factorize_numeric_llt_scratch::<f64>(par, Default::default()),
-        )
-        .map_err(|e| ferr(format!("{e:?}")))?;
-        symbolic
-            .factorize_numeric_llt::<f64>(
-                &mut values,
-                k,
-                Side::Lower,
-                Default::default(),
-                par,
-                MemStack::new(&mut buf),
-                Default::default(),
-            )
-            .map_err(|e| ferr(format!("{e:?}")))?;
+        let (symbolic, values) = crate::eigen::llt_factor(k, Par::Seq)
+            .map_err(|e| SpectralError::InvalidMesh(format!("sparse Cholesky of {what}: {e}")))?;
         Ok(Factor { symbolic, values })
     }
 
