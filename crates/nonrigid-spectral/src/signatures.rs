@@ -174,16 +174,30 @@ pub fn sihks(pairs: &EigenPairs, params: &SihksParams) -> Result<Vec<f64>, Spect
     let d = m - 1;
     let mut out = Vec::with_capacity(pairs.n * nf);
     let tiny = f64::MIN_POSITIVE;
+    // The DFT's twiddle factors, once for all vertices: trigonometry per vertex was 95% of the
+    // signature's cost.
+    let (cos_table, sin_table): (Vec<f64>, Vec<f64>) = (0..nf * d)
+        .map(|fj| {
+            let (f, j) = (fj / d, fj % d);
+            let a = -std::f64::consts::TAU * (f * j) as f64 / d as f64;
+            (a.cos(), a.sin())
+        })
+        .unzip();
+    let mut log_row = vec![0.0; m];
+    let mut diff = vec![0.0; d];
     for row in h.chunks(m) {
-        let diff: Vec<f64> = (0..d)
-            .map(|j| row[j + 1].max(tiny).ln() - row[j].max(tiny).ln())
-            .collect();
+        for (l, x) in log_row.iter_mut().zip(row) {
+            *l = x.max(tiny).ln();
+        }
+        for (j, x) in diff.iter_mut().enumerate() {
+            *x = log_row[j + 1] - log_row[j];
+        }
         for f in 0..nf {
+            let (cs, sn) = (&cos_table[f * d..][..d], &sin_table[f * d..][..d]);
             let (mut re, mut im) = (0.0, 0.0);
-            for (j, x) in diff.iter().enumerate() {
-                let a = -std::f64::consts::TAU * (f * j) as f64 / d as f64;
-                re += x * a.cos();
-                im += x * a.sin();
+            for ((x, c), s) in diff.iter().zip(cs).zip(sn) {
+                re += x * c;
+                im += x * s;
             }
             out.push((re * re + im * im).sqrt());
         }

@@ -234,6 +234,49 @@ fn sihks_is_scale_invariant_on_the_spectrum_grid() {
 }
 
 #[test]
+fn sihks_is_the_dft_magnitude_of_the_log_hks_difference() {
+    let m = bumpy_torus(24, 12);
+    let p = solve(&m, 30, false);
+    let params = SihksParams::default();
+    let s = sihks(&p, &params).unwrap();
+    let h = hks(
+        &p,
+        &HksParams {
+            times: None,
+            count: params.count,
+        },
+    )
+    .unwrap();
+    let (t, nf) = (params.count, params.frequencies);
+    let d = t - 1;
+    for v in (0..m.num_vertices()).step_by(37) {
+        let row = &h[v * t..(v + 1) * t];
+        // DC telescopes: |sum_j (ln h_{j+1} - ln h_j)| = |ln h_last - ln h_first|.
+        let dc = (row[t - 1].ln() - row[0].ln()).abs();
+        assert!(
+            (s[v * nf] - dc).abs() < 1e-9 * dc.max(1.0),
+            "DC {} vs {dc}",
+            s[v * nf]
+        );
+        for f in 1..nf {
+            let (mut re, mut im) = (0.0f64, 0.0f64);
+            for j in 0..d {
+                let x = row[j + 1].ln() - row[j].ln();
+                let a = -2.0 * std::f64::consts::PI * (f * j) as f64 / d as f64;
+                re += x * a.cos();
+                im += x * a.sin();
+            }
+            let want = re.hypot(im);
+            let got = s[v * nf + f];
+            assert!(
+                (got - want).abs() < 1e-9 * want.max(1.0),
+                "f {f}: {got} vs {want}"
+            );
+        }
+    }
+}
+
+#[test]
 fn sgws_kernel_matches_card_and_is_c1() {
     // Closed form of card 2.
     let g = |x: f64| -> f64 {
