@@ -151,13 +151,15 @@ pub struct ShapeDnaParams {
     /// Nonzero eigenvalues kept.
     pub count: usize,
     /// The eigensolver's options when ShapeDNA solves on its own: `count + 8` pairs, a third
-    /// of the cost of the spectral runs' 300 (1.4 s against 4.5 s of CPU at 10K vertices).
+    /// of the cost of the spectral runs' 300, at residual tolerance 1e-5 instead of 1e-8:
+    /// ShapeDNA needs no eigenvectors and an eigenvalue's error is quadratic in the residual, so
+    /// the 100 eigenvalues agree with a 1e-8 solve to 1e-13 relative (measured on synthetic
+    /// meshes of 2.9K, 6.2K and 10K vertices) for about 20% less CPU.
     pub eigen: nonrigid_spectral::EigenOptions,
     /// The spectral runs' shared options (`k = 300`): when their entry for a mesh is already in
     /// the cache (CompactBoFHKS, FVF, Lai et al. or SG ran first), its eigenvalues are used
-    /// instead of a second solve. Both converge to the same relative residual (1e-8), so the
-    /// eigenvalues agree to about 1e-14 (squared residual), far below f32 rounding of the
-    /// descriptor.
+    /// instead of a second solve. Either way the eigenvalues agree to about 1e-13 (squared
+    /// residuals), far below f32 rounding of the descriptor.
     pub shared: Option<nonrigid_spectral::EigenOptions>,
 }
 
@@ -165,7 +167,10 @@ impl Default for ShapeDnaParams {
     fn default() -> Self {
         ShapeDnaParams {
             count: 100,
-            eigen: nonrigid_spectral::EigenOptions::with_k(108),
+            eigen: nonrigid_spectral::EigenOptions {
+                tol: 1e-5,
+                ..nonrigid_spectral::EigenOptions::with_k(108)
+            },
             shared: Some(crate::spectral_common::spectral_options(
                 crate::spectral_common::SPECTRAL_K,
             )),
@@ -357,7 +362,8 @@ mod tests {
     fn shape_dna_from_the_shared_pairs_equals_its_own_solve() {
         let dir = tempfile_dir();
         let cache = DiskCache::new(&dir);
-        let m = nonrigid_mesh::primitives::torus(1.0, 0.4, 40, 16); // 640 vertices
+        // 1,800 vertices: above the dense solver's limit, so the 1e-5 Lanczos solve is tested.
+        let m = nonrigid_mesh::primitives::torus(1.0, 0.4, 60, 30);
         let p = ShapeDnaParams::default();
         let own = shape_dna_descriptor(&m, &p, &cache).unwrap();
         let shared = p.shared.clone().unwrap();
