@@ -8,12 +8,21 @@
 //!   variance blocks).
 //!
 //! FVF uses no normalisation [seed]; Perronnin 2010's power (p = 1/2) and L2 steps are optional.
-//! Sums run in f64 over the stored posteriors of each point.
+//! Sums run in f64 over the stored posteriors of each point, per fixed block of `BLOCK` rows,
+//! blocks added in row order.
+//!
+//! 1-D data (the FVF layers) takes [`Fisher1d`]: constants prepared once per mixture (components
+//! sorted by mean), then one sequential pass per layer that scores every component, runs the
+//! `exp` only on the chunks of components within `LOG_MARGIN` of the best and accumulates
+//! eqs. 16-17 at once, with no [`crate::gmm::Posteriors`], no log-density and no thread fan-out
+//! for a few thousand values. It repeats the general path's arithmetic operation for operation
+//! (the posterior sum in the original lane order; a dropped component would add an exact `0 * z`,
+//! which leaves every sum unchanged), so the bits are the same.
 
-use crate::error::Result;
+use crate::error::{invalid, Result};
 use crate::features::Features;
-use crate::gmm::{check_encode_input, Gmm};
-use crate::linalg::BLOCK;
+use crate::gmm::{check_encode_input, sorted_rows_1d, Gmm, Sorted1d, CH, ROWS_1D};
+use crate::linalg::{with_avx2, BLOCK};
 use crate::normalize::{l2, power};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -39,6 +48,28 @@ impl FisherParams {
 
 /// Fisher vector of the features `x` (eqs. 15-18), `2 * k * dim` values.
 pub fn encode(g: &Gmm, x: &Features, p: &FisherParams) -> Result<Vec<f32>> {
+    check_encode_input(g, x, "Fisher vector features")?;
+    if g.dim == 1 {
+        let mut out = vec![0.0f32; 2 * g.k()];
+        Fisher1d::new(g)?.encode_unchecked(&x.data, &mut out);
+        normalise(&mut out, p);
+        return Ok(out);
+    }
+    encode_sparse(g, x, p)
+}
+
+fn normalise(out: &mut [f32], p: &FisherParams) {
+    if let Some(e) = p.power {
+        power(out, e);
+    }
+    if p.l2 {
+        l2(out);
+    }
+}
+
+/// [`encode`] through the sparse posteriors of [`Gmm::posteriors`], for any dimension (`encode`
+/// takes it for `dim > 1`; kept public as the reference of [`Fisher1d`]).
+pub fn encode_sparse(g: &Gmm, x: &Features, p: &FisherParams) -> Result<Vec<f32>> {
     check_encode_input(g, x, "Fisher vector features")?;
     let post = g.posteriors(x)?;
     let (d, k, n) = (g.dim, g.k(), x.rows());
@@ -86,13 +117,130 @@ pub fn encode(g: &Gmm, x: &Features, p: &FisherParams) -> Result<Vec<f32>> {
             out[k * d + c * d + j] = (acc[k * d + c * d + j] * sv) as f32;
         }
     }
-    if let Some(e) = p.power {
-        power(&mut out, e);
-    }
-    if p.l2 {
-        l2(&mut out);
-    }
+    normalise(&mut out, p);
     Ok(out)
+}
+
+/// A 1-D mixture prepared for unnormalised Fisher vectors of many value sets (one FVF layer of
+/// every shape): the same vector as [`encode`] with [`FisherParams::default`], bit for bit.
+pub struct Fisher1d {
+    k: usize,
+    sorted: Sorted1d,
+    /// `1 / sigma` per sorted slot (1 on padding).
+    inv_sd: Vec<f64>,
+    /// Mixing weights (the scales of eqs. 16-17).
+    weights: Vec<f64>,
+    /// Sorted slot of each original component.
+    slot: Vec<usize>,
+}
+
+impl Fisher1d {
+    /// Prepare `g`, which must be one-dimensional.
+    pub fn new(g: &Gmm) -> Result<Fisher1d> {
+        if g.dim != 1 {
+            return Err(invalid("gmm", "Fisher1d needs a one-dimensional mixture"));
+        }
+        let sorted = Sorted1d::new(&g.dense1(), g.k());
+        let mut slot = vec![0; g.k()];
+        for (p, &j) in sorted.perm.iter().enumerate() {
+            if (j as usize) < g.k() {
+                slot[j as usize] = p;
+            }
+        }
+        let inv_sd = sorted
+            .perm
+            .iter()
+            .map(|&j| g.variances.get(j as usize).map_or(1.0, |v| 1.0 / v.sqrt()))
+            .collect();
+        Ok(Fisher1d {
+            k: g.k(),
+            sorted,
+            inv_sd,
+            weights: g.weights.clone(),
+            slot,
+        })
+    }
+
+    /// Number of components (the vector has `2 k` values).
+    pub fn k(&self) -> usize {
+        self.k
+    }
+
+    /// Write the Fisher vector of the values `x` (eqs. 16-17, `[u_1..u_K, v_1..v_K]`) into `out`
+    /// (`2 k` values). Errors on an empty or non-finite `x` or a wrong `out` length.
+    pub fn encode_into(&self, x: &[f32], out: &mut [f32]) -> Result<()> {
+        if out.len() != 2 * self.k {
+            return Err(invalid("out", "length must be 2 k"));
+        }
+        if x.is_empty() {
+            return Err(crate::error::EncodeError::TooFewRows {
+                what: "Fisher vector features",
+                needed: 1,
+                got: 0,
+            });
+        }
+        if x.iter().any(|v| !v.is_finite()) {
+            return Err(invalid("x", "values must be finite"));
+        }
+        self.encode_unchecked(x, out);
+        Ok(())
+    }
+
+    fn encode_unchecked(&self, x: &[f32], out: &mut [f32]) {
+        let (k, sd) = (self.k, &self.sorted);
+        let kps = sd.perm.len();
+        with_avx2(
+            #[inline(always)]
+            || {
+                // [u | v] per sorted slot: running total and the current block's part.
+                let mut total = vec![0.0f64; 2 * kps];
+                let mut part = vec![0.0f64; 2 * kps];
+                let mut row = sd.scratch();
+                for xs in x.chunks(BLOCK) {
+                    let (u, v) = part.split_at_mut(kps);
+                    for vs in xs.chunks(ROWS_1D) {
+                        sorted_rows_1d(sd, vs, &mut row);
+                        for (r, &xv) in vs.iter().enumerate() {
+                            let xf = xv as f64;
+                            let inv = 1.0 / row.sum[r];
+                            // Only the chunks with survivors: the rest would add exact zeros.
+                            for h in row.off[r]..row.off[r + 1] {
+                                let rg = row.hc[h] as usize * CH..(row.hc[h] as usize + 1) * CH;
+                                let e: &[f64; CH] = row.e[h * CH..(h + 1) * CH].try_into().unwrap();
+                                let mu: &[f64; CH] = sd.mu[rg.clone()].try_into().unwrap();
+                                let is: &[f64; CH] = self.inv_sd[rg.clone()].try_into().unwrap();
+                                let uu: &mut [f64; CH] = (&mut u[rg.clone()]).try_into().unwrap();
+                                let vv: &mut [f64; CH] = (&mut v[rg]).try_into().unwrap();
+                                for l in 0..CH {
+                                    let q = e[l] * inv;
+                                    let z = (xf - mu[l]) * is[l];
+                                    uu[l] += q * z;
+                                    vv[l] += q * (z * z - 1.0);
+                                }
+                            }
+                        }
+                    }
+                    for (t, p) in total.iter_mut().zip(part.iter_mut()) {
+                        *t += *p;
+                        *p = 0.0;
+                    }
+                }
+                let t = x.len() as f64;
+                for c in 0..k {
+                    let w = self.weights[c];
+                    // As in the general path; a dead component's blocks stay zero.
+                    let (su, sv) = if w > 0.0 {
+                        (1.0 / (t * w.sqrt()), 1.0 / (t * (2.0 * w).sqrt()))
+                    } else {
+                        (0.0, 0.0)
+                    };
+                    let slot = self.slot[c];
+                    out[c] = (total[slot] * su) as f32;
+                    out[k + c] = (total[kps + slot] * sv) as f32;
+                }
+            },
+        );
+    }
 }
 
 #[cfg(test)]
@@ -173,5 +321,38 @@ mod tests {
         // At the maximum-likelihood fit the mean gradient on the training data vanishes.
         let f = encode(&g, &x, &FisherParams::default()).unwrap();
         assert!(f[0].abs() < 1e-3 && f[1].abs() < 1e-3, "{f:?}");
+    }
+
+    #[test]
+    fn fisher1d_equals_the_sparse_path_bitwise() {
+        use crate::gmm::tests::{random_1d, values_1d};
+        for (k, seed, n) in [(38, 1, 3100), (7, 2, 1500), (13, 3, 1024), (40, 4, 17)] {
+            let g = random_1d(k, seed);
+            let x = Features::new(values_1d(n, seed + 20), 1).unwrap();
+            let want = encode_sparse(&g, &x, &FisherParams::default()).unwrap();
+            let f = Fisher1d::new(&g).unwrap();
+            let mut got = vec![1.0f32; 2 * k];
+            f.encode_into(&x.data, &mut got).unwrap();
+            let bits = |v: &[f32]| v.iter().map(|a| a.to_bits()).collect::<Vec<_>>();
+            assert_eq!(bits(&got), bits(&want), "k {k}");
+            // Dead components (every fifth) keep zero blocks; live ones are not all zero.
+            assert!(got[0] == 0.0 && got[k] == 0.0);
+            assert!(got.iter().any(|v| *v != 0.0));
+            // `encode` takes the same path, normalisation included.
+            let imp = FisherParams::improved();
+            let a = encode(&g, &x, &imp).unwrap();
+            assert_eq!(bits(&a), bits(&encode_sparse(&g, &x, &imp).unwrap()));
+        }
+        let g = random_1d(6, 9);
+        let f = Fisher1d::new(&g).unwrap();
+        let mut out = vec![0.0f32; 12];
+        assert!(f.encode_into(&[], &mut out).is_err());
+        assert!(f.encode_into(&[f32::NAN], &mut out).is_err());
+        assert!(f.encode_into(&[1.0], &mut out[..5]).is_err());
+        assert!(Fisher1d::new(&Gmm {
+            dim: 2,
+            ..g.clone()
+        })
+        .is_err());
     }
 }

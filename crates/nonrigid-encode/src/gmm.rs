@@ -225,10 +225,13 @@ fn assemble(blocks: impl IntoIterator<Item = BlockPost>, n: usize) -> Posteriors
 
 /// Per-component constants of the dense 1-D E-step, padded with dead components (`c0 = -inf`)
 /// to a multiple of `LANES_F64` so that every loop runs on whole lanes.
-struct Dense1 {
-    mu: Vec<f64>,
-    iv: Vec<f64>,
-    c0: Vec<f64>,
+pub(crate) struct Dense1 {
+    /// Means (padding 0).
+    pub(crate) mu: Vec<f64>,
+    /// `1 / var` (padding 1).
+    pub(crate) iv: Vec<f64>,
+    /// `ln w - 1/2 ln(2 pi var)` (padding and dead components `-inf`).
+    pub(crate) c0: Vec<f64>,
 }
 
 /// `e^t` for `t <= 0` (inputs below -700 are clamped), branch-free so that LLVM vectorises it:
@@ -269,10 +272,183 @@ fn exp_nonpos(t: f64) -> f64 {
     p * scale
 }
 
-/// Fill `e[j]` with `exp(lp_j - max)` for the components within `LOG_MARGIN` of the best (0 for
+/// Values scored together by [`sorted_rows_1d`]: enough packed chunks for independent `exp`
+/// chains (the polynomial is a serial chain; one value's few chunks leave the core idle).
+pub(crate) const ROWS_1D: usize = 8;
+
+/// Lanes of [`Sorted1d`]'s chunks (one AVX2 register of f64).
+pub(crate) const CH: usize = 4;
+
+/// The 1-D E-step constants with the components sorted by mean, in chunks of `CH`: the survivors
+/// within `LOG_MARGIN` of a value's best then sit in a few neighbouring chunks, and only those
+/// get an `exp` and the accumulation (all of it vectorised). `perm[p]` is the original index of
+/// sorted slot `p` (padding maps to `k`, a spare slot).
+pub(crate) struct Sorted1d {
+    /// Original component count.
+    pub(crate) k: usize,
+    /// Original index of each sorted slot (padded to a multiple of `CH`).
+    pub(crate) perm: Vec<u32>,
+    /// Means, sorted (padding 0).
+    pub(crate) mu: Vec<f64>,
+    iv: Vec<f64>,
+    c0: Vec<f64>,
+    /// Padded length of the original order (a multiple of `LANES_F64`), for the dense sum.
+    kpo: usize,
+}
+
+/// Scratch of [`sorted_rows_1d`]: per value of a batch, the chunks holding survivors.
+pub(crate) struct Rows1s {
+    lp: Vec<f64>,
+    /// Packed `lp - max` of each hit chunk, then its `exp` (0 for a dropped slot).
+    pub(crate) e: Vec<f64>,
+    /// Packed `lp` of each hit chunk (for the exact keep test).
+    lpk: Vec<f64>,
+    /// Chunk index of each packed hit; value `r` owns hits `off[r]..off[r + 1]`.
+    pub(crate) hc: Vec<u32>,
+    /// Hit ranges, `ROWS_1D + 1` entries.
+    pub(crate) off: [usize; ROWS_1D + 1],
+    /// `sum_j e_j` per value.
+    pub(crate) sum: [f64; ROWS_1D],
+    /// `max_j lp_j` per value.
+    pub(crate) mx: [f64; ROWS_1D],
+    /// `e` in the original order (all zero between values), for the lane-exact sum.
+    orig: Vec<f64>,
+}
+
+impl Sorted1d {
+    /// From the dense constants (`dn` padded in the original order).
+    pub(crate) fn new(dn: &Dense1, k: usize) -> Sorted1d {
+        let mut order: Vec<u32> = (0..k as u32).collect();
+        order.sort_by(|&a, &b| {
+            dn.mu[a as usize]
+                .total_cmp(&dn.mu[b as usize])
+                .then(a.cmp(&b))
+        });
+        let kps = k.div_ceil(CH) * CH;
+        order.resize(kps, k as u32);
+        let pick = |v: &[f64], pad: f64| -> Vec<f64> {
+            order
+                .iter()
+                .map(|&j| if (j as usize) < k { v[j as usize] } else { pad })
+                .collect()
+        };
+        Sorted1d {
+            k,
+            mu: pick(&dn.mu, 0.0),
+            iv: pick(&dn.iv, 1.0),
+            c0: pick(&dn.c0, f64::NEG_INFINITY),
+            perm: order,
+            kpo: dn.c0.len(),
+        }
+    }
+
+    /// Scratch for this mixture.
+    pub(crate) fn scratch(&self) -> Rows1s {
+        let kps = self.perm.len();
+        // Room for every chunk of every value, plus one spare chunk for the 8-lane exp loop.
+        let packed = ROWS_1D * kps + LANES_F64;
+        Rows1s {
+            lp: vec![0.0; kps],
+            e: vec![0.0; packed],
+            lpk: vec![0.0; packed],
+            hc: vec![0; ROWS_1D * kps / CH + 1],
+            off: [0; ROWS_1D + 1],
+            sum: [0.0; ROWS_1D],
+            mx: [0.0; ROWS_1D],
+            orig: vec![0.0; self.kpo.max(self.k + 1)],
+        }
+    }
+}
+
+/// Score every component at each value of `xs` (at most `ROWS_1D`); for each value, pack the
+/// chunks holding a component within `LOG_MARGIN` of its best, with `exp(lp_j - max)` there (0
+/// for the dropped slots), and give its `sum_j e_j` and max. The `exp` runs on the packed chunks
+/// of all values in one vectorised loop. Same bits as the dense pass ([`dense_row_1d`]): the
+/// survivors are scattered back to the original order and summed lane by lane
+/// there, and a chunk without survivors would only add exact zeros.
+#[inline(always)]
+pub(crate) fn sorted_rows_1d(sd: &Sorted1d, xs: &[f32], s: &mut Rows1s) {
+    debug_assert!(xs.len() <= ROWS_1D);
+    let mut nh = 0;
+    for (r, &xv) in xs.iter().enumerate() {
+        let x = xv as f64;
+        let mut lanes = [f64::NEG_INFINITY; CH];
+        for (c, lv) in s.lp.chunks_exact_mut(CH).enumerate() {
+            let rg = c * CH..(c + 1) * CH;
+            let mv: &[f64; CH] = sd.mu[rg.clone()].try_into().unwrap();
+            let iv: &[f64; CH] = sd.iv[rg.clone()].try_into().unwrap();
+            let cv: &[f64; CH] = sd.c0[rg].try_into().unwrap();
+            let lv: &mut [f64; CH] = lv.try_into().unwrap();
+            let mut lp = [0.0f64; CH];
+            for l in 0..CH {
+                // Same expression as the dense pass.
+                let q = x - mv[l];
+                lp[l] = cv[l] - 0.5 * (q * q * iv[l]);
+            }
+            for l in 0..CH {
+                lanes[l] = if lp[l] > lanes[l] { lp[l] } else { lanes[l] };
+            }
+            *lv = lp;
+        }
+        let mx = lanes.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
+        let thr = mx - LOG_MARGIN;
+        // Branch-free packing of the hit chunks (always written, kept or not).
+        for (c, lv) in s.lp.chunks_exact(CH).enumerate() {
+            let lv: &[f64; CH] = lv.try_into().unwrap();
+            let hit = lv.iter().fold(false, |h, &v| h | (v >= thr));
+            let ev: &mut [f64; CH] = (&mut s.e[nh * CH..(nh + 1) * CH]).try_into().unwrap();
+            let kv: &mut [f64; CH] = (&mut s.lpk[nh * CH..(nh + 1) * CH]).try_into().unwrap();
+            for l in 0..CH {
+                ev[l] = lv[l] - mx;
+            }
+            *kv = *lv;
+            s.hc[nh] = c as u32;
+            nh += hit as usize;
+        }
+        s.mx[r] = mx;
+        s.off[r + 1] = nh;
+    }
+    let packed = (nh * CH).div_ceil(LANES_F64) * LANES_F64;
+    for ev in s.e[..packed].chunks_exact_mut(LANES_F64) {
+        for v in ev.iter_mut() {
+            *v = exp_nonpos(*v);
+        }
+    }
+    for r in 0..xs.len() {
+        let thr = s.mx[r] - LOG_MARGIN;
+        let hits = s.off[r]..s.off[r + 1];
+        for h in hits.clone() {
+            let rg = h * CH..(h + 1) * CH;
+            let c = s.hc[h] as usize;
+            for (l, (e, &lp)) in s.e[rg.clone()].iter_mut().zip(&s.lpk[rg]).enumerate() {
+                if lp < thr {
+                    *e = 0.0;
+                }
+                s.orig[sd.perm[c * CH + l] as usize] = *e;
+            }
+        }
+        let mut sums = [0.0f64; LANES_F64];
+        for ov in s.orig[..sd.kpo].chunks_exact(LANES_F64) {
+            for l in 0..LANES_F64 {
+                sums[l] += ov[l];
+            }
+        }
+        for h in hits {
+            let c = s.hc[h] as usize;
+            for l in 0..CH {
+                s.orig[sd.perm[c * CH + l] as usize] = 0.0;
+            }
+        }
+        s.sum[r] = ((sums[0] + sums[4]) + (sums[1] + sums[5]))
+            + ((sums[2] + sums[6]) + (sums[3] + sums[7]));
+    }
+}
+
+/// The dense E-step row (every component gets an `exp`; [`Gmm::posteriors`] and the reference of
+/// [`sorted_rows_1d`]): fill `e[j]` with `exp(lp_j - max)` for the components within `LOG_MARGIN` of the best (0 for
 /// the rest) at the value `x`, and return `(sum_j e[j], max)`.
 #[inline(always)]
-fn dense_row_1d(dn: &Dense1, x: f64, e: &mut [f64]) -> (f64, f64) {
+pub(crate) fn dense_row_1d(dn: &Dense1, x: f64, e: &mut [f64]) -> (f64, f64) {
     let mut lanes = [f64::NEG_INFINITY; LANES_F64];
     for (c, ev) in e.chunks_exact_mut(LANES_F64).enumerate() {
         // Fixed-size views so that LLVM emits whole-register loads (no per-lane bounds checks).
@@ -738,7 +914,7 @@ impl Gmm {
     }
 
     /// Constants of the dense 1-D pass.
-    fn dense1(&self) -> Dense1 {
+    pub(crate) fn dense1(&self) -> Dense1 {
         let pr = self.prepare();
         let kp = self.k().div_ceil(LANES_F64) * LANES_F64;
         let mut dn = Dense1 {
@@ -953,7 +1129,7 @@ pub(crate) fn check_encode_input(g: &Gmm, x: &Features, what: &'static str) -> R
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
 
     fn known() -> Gmm {
@@ -1224,5 +1400,80 @@ mod tests {
                 ..
             })
         ));
+    }
+
+    /// A seeded 1-D mixture with `k` components, some dead (weight 0), one very narrow, one
+    /// very wide, means spread so that most components fall outside a value's window.
+    pub(crate) fn random_1d(k: usize, seed: u64) -> Gmm {
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let mut weights: Vec<f64> = (0..k).map(|_| rng.random::<f64>() + 0.01).collect();
+        for j in (0..k).step_by(5) {
+            weights[j] = 0.0;
+        }
+        let s: f64 = weights.iter().sum();
+        weights.iter_mut().for_each(|w| *w /= s);
+        let means = (0..k).map(|_| rng.random_range(-30.0..30.0)).collect();
+        let mut variances: Vec<f64> = (0..k).map(|_| rng.random_range(1e-3..2.0)).collect();
+        variances[k / 2] = 1e-6;
+        variances[k - 1] = 50.0;
+        Gmm {
+            dim: 1,
+            weights,
+            means,
+            variances,
+            log_likelihood: vec![],
+            centre: vec![0.5],
+        }
+    }
+
+    /// Values over and beyond the mixture's range (some far outside every window).
+    pub(crate) fn values_1d(n: usize, seed: u64) -> Vec<f32> {
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        (0..n)
+            .map(|i| match i % 50 {
+                0 => rng.random_range(-400.0..400.0),
+                _ => rng.random_range(-35.0f32..35.0),
+            })
+            .collect()
+    }
+
+    #[test]
+    fn sorted_rows_equal_the_dense_row_bitwise() {
+        for (k, seed) in [(38, 1), (7, 2), (13, 3), (40, 4), (1, 5)] {
+            let mut g = random_1d(k.max(2), seed);
+            if k == 1 {
+                g.weights = vec![1.0, 0.0];
+            }
+            let dn = g.dense1();
+            let sd = Sorted1d::new(&dn, g.k());
+            let mut row = sd.scratch();
+            let mut e = vec![0.0; dn.c0.len()];
+            let xs = values_1d(2000, seed + 10);
+            let mut dropped = 0;
+            for vs in xs.chunks(ROWS_1D) {
+                sorted_rows_1d(&sd, vs, &mut row);
+                for (r, &v) in vs.iter().enumerate() {
+                    let (sum, mx) = dense_row_1d(&dn, v as f64, &mut e);
+                    assert_eq!(sum.to_bits(), row.sum[r].to_bits(), "k {k} x {v}");
+                    assert_eq!(mx.to_bits(), row.mx[r].to_bits());
+                    let mut got = vec![0.0f64; g.k()];
+                    for h in row.off[r]..row.off[r + 1] {
+                        let c = row.hc[h] as usize;
+                        for l in 0..CH {
+                            let j = sd.perm[c * CH + l] as usize;
+                            if j < g.k() {
+                                got[j] = row.e[h * CH + l];
+                            }
+                        }
+                    }
+                    for j in 0..g.k() {
+                        assert_eq!(got[j].to_bits(), e[j].to_bits(), "k {k} x {v} j {j}");
+                        dropped += (e[j] == 0.0) as usize;
+                    }
+                }
+            }
+            // The windows really drop components (dead ones and far ones).
+            assert!(dropped >= xs.len(), "k {k}: {dropped}");
+        }
     }
 }

@@ -52,7 +52,7 @@
 
 use crate::family::{Context, Family, MethodError, RunResult, ShapeSet};
 use crate::spectral_common::{shared_signatures, SpectralSignatures, SPECTRAL_K};
-use nonrigid_encode::fisher::{encode, FisherParams};
+use nonrigid_encode::fisher::Fisher1d;
 use nonrigid_encode::gmm::{Gmm, GmmParams};
 use nonrigid_encode::{Distance, Features};
 use rand::seq::SliceRandom;
@@ -174,13 +174,6 @@ pub struct Layer {
     pub gmm: Gmm,
 }
 
-impl Layer {
-    /// Column `j` of the `n x dim` row-major `values`, standardised by this layer's map.
-    fn column(&self, values: &[f32], dim: usize, j: usize) -> Vec<f32> {
-        standardised(values, dim, j, self.shift, self.scale)
-    }
-}
-
 fn standardised(values: &[f32], dim: usize, j: usize, shift: f64, scale: f64) -> Vec<f32> {
     let n = values.len() / dim.max(1);
     (0..n)
@@ -245,16 +238,44 @@ pub fn encode_layers(
     values: &[f32],
     dim: usize,
 ) -> Result<Vec<f32>, MethodError> {
-    if dim != layers.len() {
+    let prepared = prepare_layers(layers)?;
+    encode_prepared(layers, &prepared, values, dim)
+}
+
+/// Each layer's GMM prepared once for [`encode_prepared`] (all shapes share it).
+pub fn prepare_layers(layers: &[Layer]) -> Result<Vec<Fisher1d>, MethodError> {
+    layers
+        .iter()
+        .enumerate()
+        .map(|(j, l)| Fisher1d::new(&l.gmm).map_err(|e| fail(j, e)))
+        .collect()
+}
+
+/// [`encode_layers`] with the layers prepared by [`prepare_layers`]: one sequential pass per layer
+/// (shapes run in parallel above this), reusing one column buffer.
+pub fn encode_prepared(
+    layers: &[Layer],
+    prepared: &[Fisher1d],
+    values: &[f32],
+    dim: usize,
+) -> Result<Vec<f32>, MethodError> {
+    if dim != layers.len() || prepared.len() != layers.len() {
         return Err(MethodError::Failed(format!(
             "FVF: {dim} layers but {} GMMs",
             layers.len()
         )));
     }
-    let mut out = Vec::new();
-    for (j, l) in layers.iter().enumerate() {
-        let x = Features::new(l.column(values, dim, j), 1).map_err(|e| fail(j, e))?;
-        out.extend(encode(&l.gmm, &x, &FisherParams::default()).map_err(|e| fail(j, e))?);
+    let n = values.len() / dim.max(1);
+    let mut col = vec![0.0f32; n];
+    let mut out = Vec::with_capacity(prepared.iter().map(|p| 2 * p.k()).sum());
+    for (j, (l, p)) in layers.iter().zip(prepared).enumerate() {
+        for (c, row) in col.iter_mut().zip(values.chunks_exact(dim)) {
+            *c = ((row[j] as f64 - l.shift) / l.scale) as f32;
+        }
+        let at = out.len();
+        out.resize(at + 2 * p.k(), 0.0);
+        p.encode_into(&col, &mut out[at..])
+            .map_err(|e| fail(j, e))?;
     }
     Ok(out)
 }
@@ -361,14 +382,18 @@ impl Family for Fvf {
             trained.push(samples.len() / dim.max(1));
         }
         drop(picks);
+        let prepared: Vec<Vec<Fisher1d>> = models
+            .iter()
+            .map(|m| prepare_layers(m))
+            .collect::<Result<_, _>>()?;
         // Pass 2: Fisher vectors, reading each mesh's signatures back from the cache.
         let fvs = ctx.per_shape("FVF Fisher vectors", shapes, |i, mesh, hash| {
             let s = shared_signatures(ctx, i, mesh, hash, p.k)?;
             sigs.iter()
-                .zip(&models)
-                .map(|(&g, gm)| {
+                .zip(models.iter().zip(&prepared))
+                .map(|(&g, (gm, pm))| {
                     let (v, d) = layer_values(g, &s).map_err(|e| bad(i, e))?;
-                    encode_layers(gm, &v, d).map_err(|e| bad(i, e))
+                    encode_prepared(gm, pm, &v, d).map_err(|e| bad(i, e))
                 })
                 .collect::<Result<Vec<_>, _>>()
         })?;
