@@ -1,6 +1,6 @@
 //! `nonrigid synth`: generate a SHREC'15-like benchmark (see the `nonrigid-synth` crate).
 //!
-//! With no arguments it makes the small default benchmark (10 classes x 12, about 3K vertices)
+//! With no arguments it makes the small default benchmark (10 classes x 8, about 3K vertices)
 //! in `nonrigid-data/synth-default`; `--classes 50 --per-class 24 --topology-changed 4
 //! --vertices 10000` gives SHREC'15's size.
 

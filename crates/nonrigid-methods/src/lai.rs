@@ -274,8 +274,9 @@ impl Family for Lai {
         format!(
             "k = {} eigenpairs; HKS: vertex mean of area * HKS (100 times), L2; WKS: vertex mean \
              (100 energies), L2; SA: area in the unit bounding sphere, |a - b|; Multi-Feature: \
-             eq. 12 weights from top-{} entropies on the reference (default: synthetic {}x{} at \
-             {} vertices), clamped at 0, distances divided by their maximum",
+             eq. 12 weights from top-{} entropies on the labelled reference (the track's \
+             --reference or its generated one; a call without one makes synthetic {}x{} at {} \
+             vertices), clamped at 0, distances divided by their maximum",
             self.k, self.top, self.reference_size.0, self.reference_size.1, self.reference_size.2
         )
     }

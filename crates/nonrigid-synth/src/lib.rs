@@ -74,11 +74,12 @@ pub struct SynthParams {
 }
 
 impl Default for SynthParams {
-    /// The small benchmark: 10 classes x 12 models (2 topology-changed), about 3000 vertices.
+    /// The small benchmark: 10 classes x 8 models (2 topology-changed), about 3000 vertices:
+    /// the size at which `nonrigid track` runs every implemented run in under 3 minutes on 2 cores.
     fn default() -> Self {
         SynthParams {
             classes: 10,
-            per_class: 12,
+            per_class: 8,
             topology_changed: 2,
             vertices: 3000,
             seed: 7,

@@ -290,7 +290,7 @@ fn load_reference(
                 // weights, at half the eigen-solves.
                 let defaults = nonrigid_synth::SynthParams::default();
                 let params = nonrigid_synth::SynthParams {
-                    per_class: 6,
+                    per_class: defaults.per_class / 2,
                     topology_changed: 1,
                     seed: defaults.seed.wrapping_add(1),
                     ..defaults
