@@ -58,6 +58,16 @@ pub fn encode(g: &Gmm, x: &Features, p: &FisherParams) -> Result<Vec<f32>> {
     encode_sparse(g, x, p)
 }
 
+/// The factors `1 / (T sqrt(w))` and `1 / (T sqrt(2 w))` of eqs. 16-17 for weight `w` over `T`
+/// points; a dead component (w = 0) has no posterior mass, so its blocks stay zero.
+fn scales(w: f64, t: f64) -> (f64, f64) {
+    if w > 0.0 {
+        (1.0 / (t * w.sqrt()), 1.0 / (t * (2.0 * w).sqrt()))
+    } else {
+        (0.0, 0.0)
+    }
+}
+
 fn normalise(out: &mut [f32], p: &FisherParams) {
     if let Some(e) = p.power {
         power(out, e);
@@ -105,13 +115,7 @@ pub fn encode_sparse(g: &Gmm, x: &Features, p: &FisherParams) -> Result<Vec<f32>
     let t = n as f64;
     let mut out = vec![0.0f32; 2 * k * d];
     for c in 0..k {
-        let w = g.weights[c];
-        // A dead component (w = 0) has no posterior mass: its blocks stay zero.
-        let (su, sv) = if w > 0.0 {
-            (1.0 / (t * w.sqrt()), 1.0 / (t * (2.0 * w).sqrt()))
-        } else {
-            (0.0, 0.0)
-        };
+        let (su, sv) = scales(g.weights[c], t);
         for j in 0..d {
             out[c * d + j] = (acc[c * d + j] * su) as f32;
             out[k * d + c * d + j] = (acc[k * d + c * d + j] * sv) as f32;
@@ -227,13 +231,7 @@ impl Fisher1d {
                 }
                 let t = x.len() as f64;
                 for c in 0..k {
-                    let w = self.weights[c];
-                    // As in the general path; a dead component's blocks stay zero.
-                    let (su, sv) = if w > 0.0 {
-                        (1.0 / (t * w.sqrt()), 1.0 / (t * (2.0 * w).sqrt()))
-                    } else {
-                        (0.0, 0.0)
-                    };
+                    let (su, sv) = scales(self.weights[c], t);
                     let slot = self.slot[c];
                     out[c] = (total[slot] * su) as f32;
                     out[k + c] = (total[kps + slot] * sv) as f32;

@@ -375,20 +375,13 @@ pub(crate) fn sorted_rows_1d(sd: &Sorted1d, xs: &[f32], s: &mut Rows1s) {
         let mut lanes = [f64::NEG_INFINITY; CH];
         for (c, lv) in s.lp.chunks_exact_mut(CH).enumerate() {
             let rg = c * CH..(c + 1) * CH;
-            let mv: &[f64; CH] = sd.mu[rg.clone()].try_into().unwrap();
-            let iv: &[f64; CH] = sd.iv[rg.clone()].try_into().unwrap();
-            let cv: &[f64; CH] = sd.c0[rg].try_into().unwrap();
-            let lv: &mut [f64; CH] = lv.try_into().unwrap();
-            let mut lp = [0.0f64; CH];
-            for l in 0..CH {
-                // Same expression as the dense pass.
-                let q = x - mv[l];
-                lp[l] = cv[l] - 0.5 * (q * q * iv[l]);
-            }
-            for l in 0..CH {
-                lanes[l] = if lp[l] > lanes[l] { lp[l] } else { lanes[l] };
-            }
-            *lv = lp;
+            *<&mut [f64; CH]>::try_from(lv).unwrap() = score_chunk(
+                x,
+                &sd.mu[rg.clone()],
+                &sd.iv[rg.clone()],
+                &sd.c0[rg],
+                &mut lanes,
+            );
         }
         let mx = lanes.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
         let thr = mx - LOG_MARGIN;
@@ -447,26 +440,45 @@ pub(crate) fn sorted_rows_1d(sd: &Sorted1d, xs: &[f32], s: &mut Rows1s) {
 /// The dense E-step row (every component gets an `exp`; [`Gmm::posteriors`] and the reference of
 /// [`sorted_rows_1d`]): fill `e[j]` with `exp(lp_j - max)` for the components within `LOG_MARGIN` of the best (0 for
 /// the rest) at the value `x`, and return `(sum_j e[j], max)`.
+/// Log-scores `c0 - (x - mu)^2 iv / 2` of one chunk of `N` components, with the running lane
+/// maxima updated; the one expression of the dense and sorted 1-D passes (and, in 1-D, of
+/// `weighted_sq_dist_f64`), so that both give the same bits.
+#[inline(always)]
+fn score_chunk<const N: usize>(
+    x: f64,
+    mu: &[f64],
+    iv: &[f64],
+    c0: &[f64],
+    lanes: &mut [f64; N],
+) -> [f64; N] {
+    // Fixed-size views so that LLVM emits whole-register loads (no per-lane bounds checks).
+    let mv: &[f64; N] = mu.try_into().unwrap();
+    let iv: &[f64; N] = iv.try_into().unwrap();
+    let cv: &[f64; N] = c0.try_into().unwrap();
+    let mut lp = [0.0f64; N];
+    for l in 0..N {
+        let q = x - mv[l];
+        lp[l] = cv[l] - 0.5 * (q * q * iv[l]);
+    }
+    for l in 0..N {
+        lanes[l] = if lp[l] > lanes[l] { lp[l] } else { lanes[l] };
+    }
+    lp
+}
+
 #[inline(always)]
 pub(crate) fn dense_row_1d(dn: &Dense1, x: f64, e: &mut [f64]) -> (f64, f64) {
     let mut lanes = [f64::NEG_INFINITY; LANES_F64];
     for (c, ev) in e.chunks_exact_mut(LANES_F64).enumerate() {
         // Fixed-size views so that LLVM emits whole-register loads (no per-lane bounds checks).
         let r = c * LANES_F64..(c + 1) * LANES_F64;
-        let mv: &[f64; LANES_F64] = dn.mu[r.clone()].try_into().unwrap();
-        let iv: &[f64; LANES_F64] = dn.iv[r.clone()].try_into().unwrap();
-        let cv: &[f64; LANES_F64] = dn.c0[r].try_into().unwrap();
-        let ev: &mut [f64; LANES_F64] = ev.try_into().unwrap();
-        let mut lp = [0.0f64; LANES_F64];
-        for l in 0..LANES_F64 {
-            // Same expression as the scalar scorer (`weighted_sq_dist_f64` in 1-D).
-            let q = x - mv[l];
-            lp[l] = cv[l] - 0.5 * (q * q * iv[l]);
-        }
-        for l in 0..LANES_F64 {
-            lanes[l] = if lp[l] > lanes[l] { lp[l] } else { lanes[l] };
-        }
-        *ev = lp;
+        *<&mut [f64; LANES_F64]>::try_from(ev).unwrap() = score_chunk(
+            x,
+            &dn.mu[r.clone()],
+            &dn.iv[r.clone()],
+            &dn.c0[r],
+            &mut lanes,
+        );
     }
     let mx = lanes.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
     let thr = mx - LOG_MARGIN;
