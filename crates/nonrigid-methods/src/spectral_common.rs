@@ -12,7 +12,7 @@
 
 use crate::family::{Context, MethodError};
 use nonrigid_mesh::TriMesh;
-use nonrigid_spectral::signatures::{hks, sihks, wks, HksParams, SihksParams, WksParams};
+use nonrigid_spectral::signatures::{hks, sihks_from_hks, wks, HksParams, WksParams};
 use nonrigid_spectral::{EigenOptions, EigenPairs};
 use serde::{Deserialize, Serialize};
 
@@ -73,18 +73,16 @@ pub struct SpectralSignatures {
 pub const SIG_COUNT: usize = 100;
 /// Number of SI-HKS frequencies.
 pub const SIHKS_FREQS: usize = 6;
+// `sihks_from_hks` needs fewer frequencies than HKS times.
+const _: () = assert!(SIHKS_FREQS < SIG_COUNT);
 
 impl SpectralSignatures {
     /// The signatures of these eigenpairs (HKS, SI-HKS and WKS with the SHREC'15 settings).
     pub fn from_pairs(pairs: &EigenPairs) -> Result<Self, nonrigid_spectral::SpectralError> {
         let h = hks(pairs, &HksParams::default())?;
-        let s = sihks(
-            pairs,
-            &SihksParams {
-                frequencies: SIHKS_FREQS,
-                ..SihksParams::default()
-            },
-        )?;
+        // SI-HKS on the same default grid of SIG_COUNT times: reuse the HKS instead of
+        // recomputing it.
+        let s = sihks_from_hks(&h, SIG_COUNT, SIHKS_FREQS);
         let w = wks(pairs, &WksParams::default())?;
         let f = |v: Vec<f64>| v.into_iter().map(|x| x as f32).collect::<Vec<f32>>();
         Ok(SpectralSignatures {

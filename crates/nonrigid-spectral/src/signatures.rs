@@ -170,9 +170,15 @@ pub fn sihks(pairs: &EigenPairs, params: &SihksParams) -> Result<Vec<f64>, Spect
         )));
     }
     let h = hks(pairs, &hp)?;
-    let nf = params.frequencies;
+    Ok(sihks_from_hks(&h, m, params.frequencies))
+}
+
+/// SI-HKS from an HKS already computed on the log-spaced grid (`n x m` row-major), for callers
+/// that need both signatures: `frequencies` must be in `1..m` ([`sihks`] checks it).
+pub fn sihks_from_hks(h: &[f64], m: usize, frequencies: usize) -> Vec<f64> {
+    let nf = frequencies;
     let d = m - 1;
-    let mut out = Vec::with_capacity(pairs.n * nf);
+    let mut out = Vec::with_capacity(h.len() / m * nf);
     let tiny = f64::MIN_POSITIVE;
     // The DFT's twiddle factors, once for all vertices: trigonometry per vertex was 95% of the
     // signature's cost.
@@ -202,7 +208,7 @@ pub fn sihks(pairs: &EigenPairs, params: &SihksParams) -> Result<Vec<f64>, Spect
             out.push((re * re + im * im).sqrt());
         }
     }
-    Ok(out)
+    out
 }
 
 /// Parameters of [`wks`].
