@@ -4,7 +4,8 @@
 //! little-endian files under `--out` for `benches/scipy_eigsh.py`, which solves the same problem
 //! with scipy's `eigsh(L, k, M=M, sigma=-0.01)` and compares.
 //!
-//! `--mesh FILE` solves a mesh file instead of the torus.
+//! `--mesh FILE` solves a mesh file instead of the torus; `--sigma`, `--power`, `--tol`,
+//! `--block` and `--basis` override the solver defaults.
 //!
 //! ```text
 //! cargo run --release -p nonrigid-spectral --example bench_eigen -- --n 10000 --k 100,300 --out /tmp/eig10k
@@ -73,6 +74,7 @@ fn main() {
     let mut out: Option<std::path::PathBuf> = None;
     let mut mesh_path: Option<std::path::PathBuf> = None;
     let mut opts = EigenOptions::default();
+    let mut sigma_arg: Option<f64> = None;
     let args: Vec<String> = std::env::args().skip(1).collect();
     let mut i = 0;
     while i < args.len() {
@@ -84,12 +86,15 @@ fn main() {
             "--mesh" => mesh_path = Some(v.into()),
             "--block" => opts.block_size = v.parse().expect("--block"),
             "--basis" => opts.max_basis = v.parse().expect("--basis"),
+            "--tol" => opts.tol = v.parse().expect("--tol"),
+            "--power" => opts.power = v.parse().expect("--power"),
+            "--sigma" => sigma_arg = Some(v.parse().expect("--sigma")),
             other => panic!("unknown argument {other}"),
         }
         i += 2;
     }
-    // A mesh file is solved as the pipeline does (default, area-relative shift); the torus has
-    // unit area, so its fixed shift -0.01 is the same thing.
+    // Solved as the pipeline does (default shift and operator power) unless `--sigma` /
+    // `--power` say otherwise; the eigenvalues do not depend on the shift.
     let mesh = match &mesh_path {
         Some(p) => nonrigid_mesh::io::read_mesh(p).expect("read mesh"),
         None => irregular_torus(n, 7),
@@ -97,9 +102,10 @@ fn main() {
     let t0 = Instant::now();
     let lb = cotangent(&mesh).expect("laplacian");
     println!(
-        "mesh: {} vertices, {} faces; L assembled in {:.3} s; threads {}",
+        "mesh: {} vertices, {} faces, area {:.4}; L assembled in {:.3} s; threads {}",
         mesh.num_vertices(),
         mesh.num_faces(),
+        lb.total_area(),
         t0.elapsed().as_secs_f64(),
         rayon::current_num_threads()
     );
@@ -122,7 +128,7 @@ fn main() {
     }
     for &k in &ks {
         opts.k = k;
-        opts.sigma = mesh_path.is_none().then_some(-0.01);
+        opts.sigma = sigma_arg;
         let t = Instant::now();
         let c0 = cpu_seconds();
         let p = smallest_eigenpairs(&lb, &opts).expect("eigensolver");

@@ -24,6 +24,25 @@
 //! basis and keep improving, instead of being deflated, which is cheaper to get right).
 //! Rayleigh-Ritz uses faer's dense self-adjoint eigensolver.
 //!
+//! # Operator power
+//! By default Lanczos runs on `A^2 = (K^-1 M)^2` (two solves per step; its eigenvalues are
+//! `theta^2`, the same eigenvectors), a polynomial-preconditioned Lanczos in the sense of
+//! Embree, Loe and Morgan ("Polynomial preconditioned Arnoldi with stability control", SIAM J.
+//! Sci. Comput. 43, 2021): squaring doubles the relative gap at the slowly converging top of the
+//! wanted set, so fewer basis vectors are needed, and the solves are cheap next to the
+//! orthogonalisation, which grows with the square of the basis. Squaring also squares the
+//! spread of the wanted values, so the default shift is `-lambda_k / 20` (Weyl's estimate of
+//! `lambda_k`, see [`default_shift`]), which keeps `theta_1 / theta_k` near 21 instead of the
+//! ~1e5 of a shift near zero; power 1 is used when a caller's shift would spread them by more
+//! than 100. On 10,000-vertex meshes at k = 300 this needed one Rayleigh-Ritz pass instead of a
+//! restart, for about 1.4x less CPU time (2 cores; `examples/bench_eigen.rs --power 1` versus
+//! the default on 13 meshes). When the squared operator stalls (two restarts that converge
+//! nothing new: its Ritz vectors can stop just short of a tight tolerance on some coarse
+//! meshes), the solve is redone with power 1.
+//!
+//! When a restart finds at most one block of pairs above the tolerance, and by less than 100x,
+//! the basis first grows by one more block instead ([`EXTENSION_BLOCKS`]).
+//!
 //! Between restarts a Rayleigh-Ritz checkpoint is taken only when the convergence rate of the
 //! previous ones predicts all `k` pairs (each costs a dense eigensolve of the basis size).
 //!
@@ -75,9 +94,12 @@ use serde::{Deserialize, Serialize};
 pub struct EigenOptions {
     /// Number of eigenpairs wanted (capped at the number of vertices, with a warning).
     pub k: usize,
-    /// The shift; `None` means `-0.01 / area`, i.e. scipy's customary `sigma = -0.01` on a mesh of
-    /// unit area, and scale-invariant otherwise. Must be negative so `L - sigma M` is definite.
+    /// The shift; `None` picks [`default_shift`] (a twentieth of Weyl's estimate of `lambda_k`,
+    /// negated), which is scale-invariant. Must be negative so `L - sigma M` is definite.
     pub sigma: Option<f64>,
+    /// Lanczos runs on `(K^-1 M)^power`; 0 picks 2 where the shift allows it (always for the
+    /// default shift; see the module doc), else 1. 1 is plain shift-invert.
+    pub power: usize,
     /// Relative true-residual tolerance (default 1e-8).
     pub tol: f64,
     /// Lanczos block size; 0 picks 16.
@@ -97,6 +119,7 @@ impl Default for EigenOptions {
         EigenOptions {
             k: 300,
             sigma: None,
+            power: 0,
             tol: 1e-8,
             block_size: 0,
             max_basis: 0,
@@ -233,7 +256,9 @@ pub fn smallest_eigenpairs(
             opts.tol
         )));
     }
-    let sigma = opts.sigma.unwrap_or(-0.01 / lb.total_area());
+    let sigma = opts
+        .sigma
+        .unwrap_or_else(|| default_shift(opts.k.min(n), lb.total_area()));
     if !(sigma < 0.0 && sigma.is_finite()) {
         return Err(SpectralError::InvalidParameter(format!(
             "sigma = {sigma} must be negative and finite"
@@ -255,7 +280,22 @@ pub fn smallest_eigenpairs(
         p.warnings.extend(warnings);
         return Ok(p);
     }
-    let mut p = lanczos(lb, k, sigma, b, m_max, opts)?;
+    let resolved = EigenOptions {
+        power: resolve_power(opts.power, sigma, k, lb.total_area()),
+        ..opts.clone()
+    };
+    let mut p = match lanczos(lb, k, sigma, b, m_max, &resolved) {
+        // The squared operator stalled (its Ritz vectors can stop short of a tight tolerance on
+        // some meshes): plain shift-invert, which does not.
+        Err(SpectralError::NotConverged { .. }) if resolved.power > 1 => {
+            let plain = EigenOptions {
+                power: 1,
+                ..resolved
+            };
+            lanczos(lb, k, sigma, b, m_max, &plain)?
+        }
+        other => other?,
+    };
     p.warnings.extend(warnings);
     Ok(p)
 }
@@ -275,6 +315,47 @@ pub fn eigenpairs_cached(
         p.round_vectors_to_f32();
         Ok(p)
     })
+}
+
+/// The default shift for `k` pairs on a surface of area `area`: `-lambda_k / 20` with Weyl's
+/// law `lambda_k ~ 4 pi k / area` for the estimate. Far enough below zero that the
+/// transformed spectrum spans only a factor of about 21 over the wanted pairs (so its square,
+/// which the default `power = 2` uses, keeps the small wanted values well above round-off),
+/// close enough that the wanted top of the spectrum stays separated.
+pub fn default_shift(k: usize, area: f64) -> f64 {
+    -(4.0 * std::f64::consts::PI * k.max(1) as f64 / area) / 20.0
+}
+
+/// The operator power for shift `sigma`, `k` pairs and area `area` when `requested` is 0: 2 if
+/// the transformed spectrum over the wanted pairs, `(lambda_k - sigma) / -sigma` with Weyl's
+/// estimate of `lambda_k`, spans at most a factor of 100 (its square then stays within four
+/// digits of the largest value, far above round-off), else 1. The default shift spans about 21.
+fn resolve_power(requested: usize, sigma: f64, k: usize, area: f64) -> usize {
+    if requested > 0 {
+        return requested;
+    }
+    let lambda_k = 4.0 * std::f64::consts::PI * k.max(1) as f64 / area;
+    if (lambda_k - sigma) / -sigma <= 100.0 {
+        2
+    } else {
+        1
+    }
+}
+
+/// The operator power in resolved options (see [`resolve_power`]).
+fn operator_power(opts: &EigenOptions) -> usize {
+    opts.power.max(1)
+}
+
+/// The eigenvalue `lambda` of the pencil from a Ritz value `t = theta^power` of
+/// `(K^-1 M)^power`, `theta = 1 / (lambda - sigma)`.
+fn lambda_of(t: f64, sigma: f64, power: usize) -> f64 {
+    let theta = match power {
+        1 => t,
+        2 => t.sqrt(),
+        p => t.powf(1.0 / p as f64),
+    };
+    sigma + 1.0 / theta
 }
 
 fn block_size(opts: &EigenOptions, k: usize) -> usize {
@@ -540,16 +621,21 @@ fn gemm_tn(v: MatRef<'_, f64>, w: MatRef<'_, f64>, mut c: MatMut<'_, f64>) {
     c.copy_from(partial.transpose());
 }
 
-/// `w -= v c` by row chunks in parallel.
-fn gemm_nn_sub(v: MatRef<'_, f64>, c: MatRef<'_, f64>, w: MatMut<'_, f64>) {
+/// `w -= v c` by row chunks in parallel, with `vt = v^T` stored densely (`j x n`).
+///
+/// Reading `V` column-major here made faer pack each `V` chunk on every call (about 12 GFLOP/s
+/// against 30 for `gemm_tn` on this shape); with the transposed copy the product is computed as
+/// `w_chunk^T -= c^T V_chunk^T`, whose large operand needs no packing (about 27 GFLOP/s).
+fn gemm_nn_sub(vt: MatRef<'_, f64>, c: MatRef<'_, f64>, w: MatMut<'_, f64>) {
     use rayon::prelude::*;
-    let n = v.nrows();
+    let n = vt.ncols();
+    let b = w.ncols();
     let chunks: Vec<(usize, MatMut<'_, f64>)> = {
         let mut out = Vec::new();
         let mut rest = w;
         let mut start = 0;
         while start < n {
-            let len = ROW_CHUNK.min(n - start);
+            let len = NN_ROW_CHUNK.min(n - start);
             let (top, bottom) = rest.split_at_row_mut(len);
             out.push((start, top));
             rest = bottom;
@@ -557,19 +643,46 @@ fn gemm_nn_sub(v: MatRef<'_, f64>, c: MatRef<'_, f64>, w: MatMut<'_, f64>) {
         }
         out
     };
-    chunks.into_par_iter().for_each(|(start, wc)| {
+    chunks.into_par_iter().for_each(|(start, mut wc)| {
         let len = wc.nrows();
-        matmul(wc, Accum::Add, v.subrows(start, len), c, -1.0, Par::Seq);
+        let mut wt = Mat::<f64>::zeros(b, len);
+        wt.copy_from(wc.as_ref().transpose());
+        matmul(
+            wt.as_mut(),
+            Accum::Add,
+            c.transpose(),
+            vt.subcols(start, len),
+            -1.0,
+            Par::Seq,
+        );
+        wc.copy_from(wt.transpose());
     });
 }
 
-/// The basis workspace: `V` with room for `cap` columns of length `n`.
+/// Rows per chunk of [`gemm_nn_sub`] (512 measured best of 512 / 1024 / 2048).
+const NN_ROW_CHUNK: usize = 512;
+
+/// The basis workspace: `V` with room for `cap` columns of length `n`, and its transpose `vt`
+/// (see [`gemm_nn_sub`]; the copy costs `n x cap` doubles and a transpose per new block).
 struct Basis<'a> {
     v: Mat<f64>,
+    vt: Mat<f64>,
     mass: &'a [f64],
 }
 
 impl Basis<'_> {
+    /// Writes `src` into columns `start..start + src.ncols()` of `V` (and rows of `vt`).
+    fn set_cols(&mut self, start: usize, src: MatRef<'_, f64>) {
+        self.v
+            .as_mut()
+            .subcols_mut(start, src.ncols())
+            .copy_from(src);
+        self.vt
+            .as_mut()
+            .subrows_mut(start, src.ncols())
+            .copy_from(src.transpose());
+    }
+
     /// Projects `w` (n x b) against `V[:, 0..j]`; returns the summed coefficients (j x b).
     ///
     /// In exact arithmetic `w = A v` is orthogonal to everything but the window `V[:, lo..j]`
@@ -609,10 +722,11 @@ impl Basis<'_> {
         };
         let mut pass = |lo: usize, w: &mut MatMut<'_, f64>, coef: &mut Mat<f64>| {
             let vw = self.v.as_ref().subcols(lo, j - lo);
+            let vtw = self.vt.as_ref().subrows(lo, j - lo);
             let mut cw = c.as_mut().subrows_mut(0, j - lo);
             weigh(w.as_ref(), &mut mw);
             gemm_tn(vw, mw.as_ref(), cw.rb_mut());
-            gemm_nn_sub(vw, cw.as_ref(), w.rb_mut());
+            gemm_nn_sub(vtw, cw.as_ref(), w.rb_mut());
             let mut dst = coef.as_mut().subrows_mut(lo, j - lo);
             dst += cw.as_ref();
         };
@@ -752,9 +866,16 @@ fn lanczos(
     let t_start = std::time::Instant::now();
     let (mut t_solve, mut t_orth) = (0.0f64, 0.0f64);
 
-    let cap = m_max + b;
+    // Room for EXTENSION_BLOCKS more blocks past `m_max` (never more than the dense-solver
+    // test in `smallest_eigenpairs` allows).
+    let m_ext = (m_max + EXTENSION_BLOCKS * b)
+        .min(n.saturating_sub(2 * b))
+        .max(m_max);
+    let cap = m_ext + b;
+    let mut m_limit = m_max;
     let mut basis = Basis {
         v: Mat::<f64>::zeros(n, cap),
+        vt: Mat::<f64>::zeros(cap, n),
         mass,
     };
     let mut h = Mat::<f64>::zeros(cap, cap);
@@ -768,12 +889,13 @@ fn lanczos(
             .map(|c| mdot(mass, w.col_as_slice(c), w.col_as_slice(c)).sqrt())
             .collect();
         basis.orthonormalize_block(0, &mut w, &mut coef, &orig, &mut rng);
-        basis.v.as_mut().subcols_mut(0, b).copy_from(&w);
+        basis.set_cols(0, w.as_ref());
     }
     let mut known = 0usize;
     // Columns `0..kept` are the Ritz vectors of the last restart (none at the start).
     let mut kept = 0usize;
     let mut restarts = 0usize;
+    let (mut best_conv, mut stalls) = (0usize, 0usize);
     // Rayleigh-Ritz checkpoints between restarts: every `check_every` new columns once the basis
     // holds k + b.
     let check_every = (k / 2).max(b);
@@ -802,7 +924,7 @@ fn lanczos(
 
     loop {
         // Expand the active block V[:, known..known+b].
-        while known + b <= m_max {
+        while known + b <= m_limit {
             let x = basis.v.as_ref().subcols(known, b);
             for c in 0..b {
                 let src = x.col(c);
@@ -813,6 +935,15 @@ fn lanczos(
             }
             let t0 = std::time::Instant::now();
             llt.solve(w.as_mut());
+            for _ in 1..operator_power(opts) {
+                for c in 0..b {
+                    w.col_as_slice_mut(c)
+                        .iter_mut()
+                        .zip(mass)
+                        .for_each(|(x, m)| *x *= m);
+                }
+                llt.solve(w.as_mut());
+            }
             t_solve += t0.elapsed().as_secs_f64();
             let t0 = std::time::Instant::now();
             let orig: Vec<f64> = (0..b)
@@ -829,11 +960,11 @@ fn lanczos(
             h.as_mut()
                 .submatrix_mut(known + b, known, b, b)
                 .copy_from(&r);
-            basis.v.as_mut().subcols_mut(known + b, b).copy_from(&w);
+            basis.set_cols(known + b, w.as_ref());
             known += b;
             generated += b;
             t_orth += t0.elapsed().as_secs_f64();
-            if known >= next_check && known + b <= m_max && promising(&history, generated) {
+            if known >= next_check && known + b <= m_limit && promising(&history, generated) {
                 next_check = known + check_every;
                 let t0 = std::time::Instant::now();
                 let (r, conv) = try_finish(lb, &basis, &h, known, b, k, sigma, l1, opts)?;
@@ -861,21 +992,49 @@ fn lanczos(
             );
         }
         let keep = (k + (known - k) / 2).min(known - b).max(k);
-        let (r, conv) = restart(lb, &mut basis, &mut h, known, b, k, keep, sigma, l1, opts)?;
+        let may_extend = m_limit + b <= m_ext;
+        let (r, conv) = restart(
+            lb, &mut basis, &mut h, known, b, k, keep, sigma, l1, opts, may_extend,
+        )?;
+        if trace {
+            eprintln!("eigen: restart {restarts}: {conv} of {k} converged by estimate");
+        }
         history.push((generated, conv));
         match r {
-            Some(done) => return Ok(finish(done, lb, sigma, restarts)),
-            None => {
+            Outcome::Done(done) => return Ok(finish(done, lb, sigma, restarts)),
+            Outcome::Extend => m_limit += b,
+            Outcome::Restarted => {
+                m_limit = m_max;
                 restarts += 1;
-                if restarts > opts.max_restarts {
-                    let (_, _, _, res) = ritz(&basis, &h, known, b, k, sigma, lb, l1, true);
+                // With the squared operator, two restarts that converge nothing new mean a
+                // precision floor, not slow convergence: give up early (the caller falls back
+                // to power 1).
+                if conv > best_conv {
+                    best_conv = conv;
+                    stalls = 0;
+                } else {
+                    stalls += 1;
+                }
+                let stalled = operator_power(opts) > 1 && stalls >= 2;
+                if restarts > opts.max_restarts || stalled {
+                    let (_, _, _, res) = ritz(
+                        &basis,
+                        &h,
+                        known,
+                        b,
+                        k,
+                        sigma,
+                        lb,
+                        l1,
+                        Some(operator_power(opts)),
+                    );
                     let res = res.unwrap_or_default();
                     let max_residual = res.iter().fold(0.0, |a: f64, &b| a.max(b));
                     return Err(SpectralError::NotConverged {
                         converged: res.iter().filter(|&&r| r <= opts.tol).count(),
                         wanted: k,
                         tol: opts.tol,
-                        restarts: opts.max_restarts,
+                        restarts,
                         max_residual,
                     });
                 }
@@ -887,6 +1046,21 @@ fn lanczos(
     }
 }
 
+/// Blocks the basis may grow past `m_max` when a restart finds only a few pairs just short of
+/// the tolerance: a few more Lanczos blocks then finish them at a fraction of a restart's cost
+/// (a restart recomputes about twice as many Ritz vectors and rebuilds a fifth of the basis).
+const EXTENSION_BLOCKS: usize = 1;
+
+/// What [`restart`] did.
+enum Outcome {
+    /// All `k` pairs converged.
+    Done(Done),
+    /// Nearly converged: the basis is left as it is, to grow by one more block.
+    Extend,
+    /// The basis was thick-restarted.
+    Restarted,
+}
+
 /// Converged result before packaging: eigenvalues, vectors (n x k), residuals.
 struct Done {
     values: Vec<f64>,
@@ -895,7 +1069,8 @@ struct Done {
 }
 
 /// Rayleigh-Ritz on `V[:, 0..known]`: returns (theta descending, Y (known x known, columns in the
-/// same order), estimates for the first k, true residuals of the first k if `with_true`).
+/// same order), estimates for the first k, true residuals of the first k when `with_true` gives the operator
+/// power).
 #[allow(clippy::too_many_arguments, clippy::type_complexity)]
 fn ritz(
     basis: &Basis<'_>,
@@ -906,7 +1081,7 @@ fn ritz(
     sigma: f64,
     lb: &LaplaceBeltrami,
     l1: f64,
-    with_true: bool,
+    with_true: Option<usize>,
 ) -> (Vec<f64>, Mat<f64>, Vec<f64>, Option<Vec<f64>>) {
     let hk = h.as_ref().submatrix(0, 0, known, known);
     let sym = Mat::<f64>::from_fn(known, known, |i, j| 0.5 * (hk[(i, j)] + hk[(j, i)]));
@@ -936,25 +1111,41 @@ fn ritz(
             nrm / theta[c].abs()
         })
         .collect();
-    let res = with_true.then(|| {
+    let res = with_true.map(|power| {
         let x = ritz_vectors(basis, &y, known, k);
-        let lam: Vec<f64> = theta[..k].iter().map(|t| sigma + 1.0 / t).collect();
+        let lam: Vec<f64> = theta[..k]
+            .iter()
+            .map(|&t| lambda_of(t, sigma, power))
+            .collect();
         true_residuals(lb, x.as_ref(), &lam, l1)
     });
     (theta, y, est, res)
 }
 
+/// The first `p` Ritz vectors `V Y[:, 0..p]`.
 fn ritz_vectors(basis: &Basis<'_>, y: &Mat<f64>, known: usize, p: usize) -> Mat<f64> {
     let mut x = Mat::<f64>::zeros(basis.v.nrows(), p);
+    ritz_vectors_into(basis, y, known, 0, x.as_mut());
+    x
+}
+
+/// Ritz vectors `first..first + dst.ncols()` into `dst`.
+fn ritz_vectors_into(
+    basis: &Basis<'_>,
+    y: &Mat<f64>,
+    known: usize,
+    first: usize,
+    dst: MatMut<'_, f64>,
+) {
+    let p = dst.ncols();
     matmul(
-        x.as_mut(),
+        dst,
         Accum::Replace,
         basis.v.as_ref().subcols(0, known),
-        y.as_ref().subcols(0, p),
+        y.as_ref().subcols(first, p),
         1.0,
         Par::rayon(0),
     );
-    x
 }
 
 /// A checkpoint between restarts: when the estimates say so, compute true residuals.
@@ -970,7 +1161,7 @@ fn try_finish(
     l1: f64,
     opts: &EigenOptions,
 ) -> Result<(Option<Done>, usize), SpectralError> {
-    let (theta, y, est, _) = ritz(basis, h, known, b, k, sigma, lb, l1, false);
+    let (theta, y, est, _) = ritz(basis, h, known, b, k, sigma, lb, l1, None);
     let conv = est.iter().filter(|&&e| e <= opts.tol).count();
     if theta.len() < k || theta[..k].iter().any(|&t| !(t > 0.0)) {
         return Ok((None, conv));
@@ -979,7 +1170,10 @@ fn try_finish(
         return Ok((None, conv));
     }
     let x = ritz_vectors(basis, &y, known, k);
-    let lam: Vec<f64> = theta[..k].iter().map(|t| sigma + 1.0 / t).collect();
+    let lam: Vec<f64> = theta[..k]
+        .iter()
+        .map(|&t| lambda_of(t, sigma, operator_power(opts)))
+        .collect();
     let res = true_residuals(lb, x.as_ref(), &lam, l1);
     if res.iter().all(|&r| r <= opts.tol) {
         return Ok((
@@ -995,7 +1189,8 @@ fn try_finish(
 }
 
 /// Rayleigh-Ritz on the full basis, convergence check, and the thick restart keeping `keep`
-/// Ritz vectors plus the residual block.
+/// Ritz vectors plus the residual block; or, with `may_extend`, no restart when at most a
+/// block of pairs misses the tolerance and by less than 100x.
 #[allow(clippy::too_many_arguments)]
 fn restart(
     lb: &LaplaceBeltrami,
@@ -1008,29 +1203,42 @@ fn restart(
     sigma: f64,
     l1: f64,
     opts: &EigenOptions,
-) -> Result<(Option<Done>, usize), SpectralError> {
-    let (theta, y, est, _) = ritz(basis, h, known, b, k, sigma, lb, l1, false);
+    may_extend: bool,
+) -> Result<(Outcome, usize), SpectralError> {
+    let (theta, y, est, _) = ritz(basis, h, known, b, k, sigma, lb, l1, None);
     let conv = est.iter().filter(|&&e| e <= opts.tol).count();
     if theta.len() < known {
         return Err(SpectralError::DenseEigen(
             "Rayleigh-Ritz eigendecomposition failed".into(),
         ));
     }
-    let xk = ritz_vectors(basis, &y, known, keep);
+    // The wanted k Ritz vectors first: when they have converged, the other `keep - k`
+    // (about as many again) are never needed.
+    let mut xk = Mat::<f64>::zeros(basis.v.nrows(), keep);
+    ritz_vectors_into(basis, &y, known, 0, xk.as_mut().subcols_mut(0, k));
     if theta[..k].iter().all(|&t| t > 0.0) {
-        let lam: Vec<f64> = theta[..k].iter().map(|t| sigma + 1.0 / t).collect();
+        let lam: Vec<f64> = theta[..k]
+            .iter()
+            .map(|&t| lambda_of(t, sigma, operator_power(opts)))
+            .collect();
         let res = true_residuals(lb, xk.as_ref().subcols(0, k), &lam, l1);
         if res.iter().all(|&r| r <= opts.tol) {
+            xk.truncate(xk.nrows(), k);
             return Ok((
-                Some(Done {
+                Outcome::Done(Done {
                     values: lam,
-                    x: xk.as_ref().subcols(0, k).to_owned(),
+                    x: xk,
                     residuals: res,
                 }),
                 conv,
             ));
         }
+        let missing: Vec<f64> = res.iter().copied().filter(|&r| !(r <= opts.tol)).collect();
+        if may_extend && missing.len() <= b && missing.iter().all(|&r| r <= 100.0 * opts.tol) {
+            return Ok((Outcome::Extend, conv));
+        }
     }
+    ritz_vectors_into(basis, &y, known, k, xk.as_mut().subcols_mut(k, keep - k));
     // Coupling of the residual block to the kept Ritz vectors.
     let bmat = h.as_ref().submatrix(known, 0, b, known).to_owned();
     let mut by = Mat::<f64>::zeros(b, keep);
@@ -1043,8 +1251,8 @@ fn restart(
         Par::Seq,
     );
     let resid = basis.v.as_ref().subcols(known, b).to_owned();
-    basis.v.as_mut().subcols_mut(0, keep).copy_from(&xk);
-    basis.v.as_mut().subcols_mut(keep, b).copy_from(&resid);
+    basis.set_cols(0, xk.as_ref());
+    basis.set_cols(keep, resid.as_ref());
     h.fill(0.0);
     for i in 0..keep {
         h[(i, i)] = theta[i];
@@ -1053,7 +1261,7 @@ fn restart(
     h.as_mut()
         .submatrix_mut(0, keep, keep, b)
         .copy_from(by.transpose());
-    Ok((None, conv))
+    Ok((Outcome::Restarted, conv))
 }
 
 fn finish(done: Done, lb: &LaplaceBeltrami, sigma: f64, restarts: usize) -> EigenPairs {
@@ -1098,6 +1306,31 @@ mod tests {
         let p = smallest_eigenpairs(&lb, &opts).unwrap();
         assert_eq!(p.method, "lanczos");
         p
+    }
+
+    #[test]
+    fn default_shift_follows_weyl_and_picks_the_squared_operator() {
+        // Weyl: lambda_k ~ 4 pi k / area; the shift is minus a twentieth of it.
+        let s = default_shift(300, 2.0);
+        assert!((s + 4.0 * std::f64::consts::PI * 300.0 / 2.0 / 20.0).abs() < 1e-12);
+        assert!(
+            (default_shift(300, 8.0) - s / 4.0).abs() < 1e-12,
+            "scale invariance"
+        );
+        assert_eq!(resolve_power(0, s, 300, 2.0), 2);
+        // scipy's customary -0.01 on unit area spans ~4e5: plain shift-invert.
+        assert_eq!(resolve_power(0, -0.01, 300, 1.0), 1);
+        assert_eq!(
+            resolve_power(3, -0.01, 300, 1.0),
+            3,
+            "an explicit power is kept"
+        );
+        // lambda_of inverts theta = 1 / (lambda - sigma) through the power.
+        for p in 1..=3 {
+            let (lambda, sigma) = (123.5f64, -7.25f64);
+            let t = (1.0 / (lambda - sigma)).powi(p as i32);
+            assert!((lambda_of(t, sigma, p) - lambda).abs() < 1e-9);
+        }
     }
 
     #[test]

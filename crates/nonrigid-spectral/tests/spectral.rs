@@ -113,6 +113,64 @@ fn lanczos_agrees_with_dense_solver() {
     assert!(m_orthonormality_error(&b) < 1e-10);
 }
 
+/// Lanczos with the given shift and operator power on `mesh`.
+fn solve_with(mesh: &TriMesh, k: usize, sigma: Option<f64>, power: usize) -> EigenPairs {
+    let lb = cotangent(mesh).unwrap();
+    let opts = EigenOptions {
+        dense_below: 0,
+        sigma,
+        power,
+        ..EigenOptions::with_k(k)
+    };
+    smallest_eigenpairs(&lb, &opts).unwrap()
+}
+
+#[test]
+fn squared_operator_agrees_with_plain_shift_invert_and_dense() {
+    // The default (power 2 with the Weyl shift) against power 1 at scipy's customary shift and
+    // against the dense solver: same spectrum, same eigenspaces (|x . M y| = 1 per pair where
+    // the eigenvalue is simple).
+    let m = bumpy_torus(48, 24);
+    let sq = solve_with(&m, 80, None, 0);
+    let plain = solve_with(&m, 80, Some(-0.01 / m.total_area()), 1);
+    let dense = solve(&m, 80, true);
+    assert!(sq.max_residual <= 1e-8 && plain.max_residual <= 1e-8);
+    assert!(m_orthonormality_error(&sq) < 1e-10);
+    assert!(sq.sigma < -1.0, "default shift {}", sq.sigma);
+    for i in 0..80 {
+        let (a, b, c) = (sq.values[i], plain.values[i], dense.values[i]);
+        assert!(
+            (a - c).abs() <= 1e-9 * c.abs().max(1.0),
+            "pair {i}: {a} vs dense {c}"
+        );
+        assert!(
+            (b - c).abs() <= 1e-9 * c.abs().max(1.0),
+            "pair {i}: {b} vs dense {c}"
+        );
+        let gap = |j: usize| (dense.values[j] - c).abs() / c.max(1.0);
+        let simple = (i == 0 || gap(i - 1) > 1e-3) && (i == 79 || gap(i + 1) > 1e-3);
+        if simple {
+            let dot: f64 = (0..sq.n)
+                .map(|v| sq.mass[v] * sq.vector(i)[v] * plain.vector(i)[v])
+                .sum();
+            assert!((dot.abs() - 1.0).abs() < 1e-6, "pair {i}: overlap {dot}");
+        }
+    }
+}
+
+#[test]
+fn an_operator_power_that_cannot_converge_falls_back_to_plain_shift_invert() {
+    // Cubing the operator at a tiny shift puts the wanted values ~1e15 below the largest, far
+    // past round-off: the solver must notice the stall and still return the right pairs.
+    let m = bumpy_torus(24, 12);
+    let p = solve_with(&m, 30, Some(-1e-4 / m.total_area()), 3);
+    let dense = solve(&m, 30, true);
+    assert!(p.max_residual <= 1e-8, "max residual {}", p.max_residual);
+    for (x, y) in p.values.iter().zip(&dense.values) {
+        assert!((x - y).abs() <= 1e-7 * y.abs().max(1.0), "{x} vs {y}");
+    }
+}
+
 #[test]
 fn two_disjoint_spheres_give_two_zero_eigenvalues() {
     let a = icosphere(2);
