@@ -69,11 +69,18 @@
 //! `3k` (quadratic orthogonalisation cost). Solving the right-hand-side block in two column
 //! halves with sequential kernels was about 3x faster than faer's parallel solve on 8-16 columns,
 //! and the tall-skinny products are split by rows for the same reason. Only block Lanczos was
-//! implemented; LOBPCG and spectrum slicing were not tried. Windowed projection plus one
+//! implemented; LOBPCG was not tried, and spectrum slicing looked unpromising: on a 10K mesh the
+//! lowest 100 pairs alone took 0.8 s against 1.9 s for all 300 (before the squared operator),
+//! so three slices of 100 would cost more. Windowed projection plus one
 //! conditional full pass (instead of two unconditional ones) and gated checkpoints cut the CPU
 //! time at k = 300 by about 1.75x at 3,000 vertices and 1.3x at 10,000, eigenvalues unchanged
 //! to 3e-14 relative; block 16 and basis
-//! `5k/2 + 16` were still best after that (block 24 and 32 needed more restarts).
+//! `5k/2 + 16` were still best after that (block 24 and 32 needed more restarts; blocks 32 and
+//! 48 and bases 400, 500 and 900 were re-tried and slower), and with the squared operator
+//! (bases 720, 800 and 850 were slower at 10K; 720 needed a restart). A looser
+//! tolerance barely helps: at 1e-5 instead of 1e-8, 266 instead of 230 of 300 pairs had
+//! converged when the first basis was full, because the slow pairs are the poorly separated
+//! top of the wanted set.
 
 use crate::{LaplaceBeltrami, SpectralError};
 use faer::dyn_stack::{MemBuffer, MemStack};
