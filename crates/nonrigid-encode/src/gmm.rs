@@ -437,9 +437,6 @@ pub(crate) fn sorted_rows_1d(sd: &Sorted1d, xs: &[f32], s: &mut Rows1s) {
     }
 }
 
-/// The dense E-step row (every component gets an `exp`; [`Gmm::posteriors`] and the reference of
-/// [`sorted_rows_1d`]): fill `e[j]` with `exp(lp_j - max)` for the components within `LOG_MARGIN` of the best (0 for
-/// the rest) at the value `x`, and return `(sum_j e[j], max)`.
 /// Log-scores `c0 - (x - mu)^2 iv / 2` of one chunk of `N` components, with the running lane
 /// maxima updated; the one expression of the dense and sorted 1-D passes (and, in 1-D, of
 /// `weighted_sq_dist_f64`), so that both give the same bits.
@@ -466,6 +463,9 @@ fn score_chunk<const N: usize>(
     lp
 }
 
+/// The dense E-step row (every component gets an `exp`; [`Gmm::posteriors`] and the reference
+/// of [`sorted_rows_1d`]): fill `e[j]` with `exp(lp_j - max)` for the components within
+/// `LOG_MARGIN` of the best (0 for the rest) at the value `x`, and return `(sum_j e[j], max)`.
 #[inline(always)]
 pub(crate) fn dense_row_1d(dn: &Dense1, x: f64, e: &mut [f64]) -> (f64, f64) {
     let mut lanes = [f64::NEG_INFINITY; LANES_F64];

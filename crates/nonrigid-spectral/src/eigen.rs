@@ -330,7 +330,12 @@ pub fn eigenpairs_cached(
 /// which the default `power = 2` uses, keeps the small wanted values well above round-off),
 /// close enough that the wanted top of the spectrum stays separated.
 pub fn default_shift(k: usize, area: f64) -> f64 {
-    -(4.0 * std::f64::consts::PI * k.max(1) as f64 / area) / 20.0
+    -weyl_lambda(k, area) / 20.0
+}
+
+/// Weyl's estimate `4 pi k / area` of the `k`-th eigenvalue of a closed surface.
+fn weyl_lambda(k: usize, area: f64) -> f64 {
+    4.0 * std::f64::consts::PI * k.max(1) as f64 / area
 }
 
 /// The operator power for shift `sigma`, `k` pairs and area `area` when `requested` is 0: 2 if
@@ -341,8 +346,7 @@ fn resolve_power(requested: usize, sigma: f64, k: usize, area: f64) -> usize {
     if requested > 0 {
         return requested;
     }
-    let lambda_k = 4.0 * std::f64::consts::PI * k.max(1) as f64 / area;
-    if (lambda_k - sigma) / -sigma <= 100.0 {
+    if (weyl_lambda(k, area) - sigma) / -sigma <= 100.0 {
         2
     } else {
         1
@@ -352,6 +356,14 @@ fn resolve_power(requested: usize, sigma: f64, k: usize, area: f64) -> usize {
 /// The operator power in resolved options (see [`resolve_power`]).
 fn operator_power(opts: &EigenOptions) -> usize {
     opts.power.max(1)
+}
+
+/// The eigenvalues of the first `k` Ritz values (see [`lambda_of`]).
+fn ritz_lambdas(theta: &[f64], k: usize, sigma: f64, power: usize) -> Vec<f64> {
+    theta[..k]
+        .iter()
+        .map(|&t| lambda_of(t, sigma, power))
+        .collect()
 }
 
 /// The eigenvalue `lambda` of the pencil from a Ritz value `t = theta^power` of
@@ -932,17 +944,10 @@ fn lanczos(
     loop {
         // Expand the active block V[:, known..known+b].
         while known + b <= m_limit {
-            let x = basis.v.as_ref().subcols(known, b);
-            for c in 0..b {
-                let src = x.col(c);
-                let dst = w.col_as_slice_mut(c);
-                for i in 0..n {
-                    dst[i] = mass[i] * src[i];
-                }
-            }
+            // w = (K^-1 M)^power v for the active block.
+            w.copy_from(basis.v.as_ref().subcols(known, b));
             let t0 = std::time::Instant::now();
-            llt.solve(w.as_mut());
-            for _ in 1..operator_power(opts) {
+            for _ in 0..operator_power(opts) {
                 for c in 0..b {
                     w.col_as_slice_mut(c)
                         .iter_mut()
@@ -1076,8 +1081,8 @@ struct Done {
 }
 
 /// Rayleigh-Ritz on `V[:, 0..known]`: returns (theta descending, Y (known x known, columns in the
-/// same order), estimates for the first k, true residuals of the first k when `with_true` gives the operator
-/// power).
+/// same order), estimates for the first k, true residuals of the first k when `with_true` gives
+/// the operator power).
 #[allow(clippy::too_many_arguments, clippy::type_complexity)]
 fn ritz(
     basis: &Basis<'_>,
@@ -1120,10 +1125,7 @@ fn ritz(
         .collect();
     let res = with_true.map(|power| {
         let x = ritz_vectors(basis, &y, known, k);
-        let lam: Vec<f64> = theta[..k]
-            .iter()
-            .map(|&t| lambda_of(t, sigma, power))
-            .collect();
+        let lam = ritz_lambdas(&theta, k, sigma, power);
         true_residuals(lb, x.as_ref(), &lam, l1)
     });
     (theta, y, est, res)
@@ -1177,10 +1179,7 @@ fn try_finish(
         return Ok((None, conv));
     }
     let x = ritz_vectors(basis, &y, known, k);
-    let lam: Vec<f64> = theta[..k]
-        .iter()
-        .map(|&t| lambda_of(t, sigma, operator_power(opts)))
-        .collect();
+    let lam = ritz_lambdas(&theta, k, sigma, operator_power(opts));
     let res = true_residuals(lb, x.as_ref(), &lam, l1);
     if res.iter().all(|&r| r <= opts.tol) {
         return Ok((
@@ -1224,10 +1223,7 @@ fn restart(
     let mut xk = Mat::<f64>::zeros(basis.v.nrows(), keep);
     ritz_vectors_into(basis, &y, known, 0, xk.as_mut().subcols_mut(0, k));
     if theta[..k].iter().all(|&t| t > 0.0) {
-        let lam: Vec<f64> = theta[..k]
-            .iter()
-            .map(|&t| lambda_of(t, sigma, operator_power(opts)))
-            .collect();
+        let lam = ritz_lambdas(&theta, k, sigma, operator_power(opts));
         let res = true_residuals(lb, xk.as_ref().subcols(0, k), &lam, l1);
         if res.iter().all(|&r| r <= opts.tol) {
             xk.truncate(xk.nrows(), k);
@@ -1240,8 +1236,8 @@ fn restart(
                 conv,
             ));
         }
-        let missing: Vec<f64> = res.iter().copied().filter(|&r| !(r <= opts.tol)).collect();
-        if may_extend && missing.len() <= b && missing.iter().all(|&r| r <= 100.0 * opts.tol) {
+        let missing = res.iter().filter(|&&r| !(r <= opts.tol)).count();
+        if may_extend && missing <= b && res.iter().all(|&r| r <= 100.0 * opts.tol) {
             return Ok((Outcome::Extend, conv));
         }
     }
