@@ -11,18 +11,18 @@
 //! Sums run in f64 over the stored posteriors of each point, per fixed block of `BLOCK` rows,
 //! blocks added in row order.
 //!
-//! 1-D data (the FVF layers) takes [`Fisher1d`]: constants prepared once per mixture (components
-//! sorted by mean), then one sequential pass per layer that scores every component, runs the
-//! `exp` only on the chunks of components within `LOG_MARGIN` of the best and accumulates
-//! eqs. 16-17 at once, with no [`crate::gmm::Posteriors`], no log-density and no thread fan-out
-//! for a few thousand values. It repeats the general path's arithmetic operation for operation
-//! (the posterior sum in the original lane order; a dropped component would add an exact `0 * z`,
-//! which leaves every sum unchanged), so the bits are the same.
+//! 1-D data (the FVF layers) takes [`Fisher1d`]: constants prepared once per mixture, then one
+//! sequential pass per layer that scores every component for eight values at a time (one
+//! register of lanes, [`crate::gmm`]'s value-batched E-step) and accumulates eqs. 16-17 per lane,
+//! with no [`crate::gmm::Posteriors`], no log-density and no thread fan-out for a few thousand
+//! values. Each value's posteriors are those of the general path up to the order of the
+//! posterior sum, and the sums of eqs. 16-17 run per lane, so the vectors agree with
+//! [`encode_sparse`] to rounding (tested to 1e-6 of the largest entry), not bit for bit.
 
 use crate::error::{invalid, Result};
 use crate::features::Features;
-use crate::gmm::{check_encode_input, sorted_rows_1d, Gmm, Sorted1d, CH, ROWS_1D};
-use crate::linalg::{with_avx2, BLOCK};
+use crate::gmm::{batch_of, batch_rows_1d, check_encode_input, Dense1, Gmm, BATCH_1D};
+use crate::linalg::{with_wide_simd, BLOCK};
 use crate::normalize::{l2, power};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -125,43 +125,27 @@ pub fn encode_sparse(g: &Gmm, x: &Features, p: &FisherParams) -> Result<Vec<f32>
     Ok(out)
 }
 
-/// A 1-D mixture prepared for unnormalised Fisher vectors of many value sets (one FVF layer of
-/// every shape): the same vector as [`encode`] with [`FisherParams::default`], bit for bit.
+/// Fisher vectors of 1-D data against one mixture, its constants prepared once (FVF encodes
+/// every shape's layer against the same GMM): eqs. 16-17 accumulated per lane of
+/// [`batch_rows_1d`], lanes summed in order at the end.
 pub struct Fisher1d {
     k: usize,
-    sorted: Sorted1d,
-    /// `1 / sigma` per sorted slot (1 on padding).
+    dense: Dense1,
     inv_sd: Vec<f64>,
-    /// Mixing weights (the scales of eqs. 16-17).
     weights: Vec<f64>,
-    /// Sorted slot of each original component.
-    slot: Vec<usize>,
 }
 
 impl Fisher1d {
-    /// Prepare `g`, which must be one-dimensional.
+    /// Prepares `g`, which must be one-dimensional.
     pub fn new(g: &Gmm) -> Result<Fisher1d> {
         if g.dim != 1 {
             return Err(invalid("gmm", "Fisher1d needs a one-dimensional mixture"));
         }
-        let sorted = Sorted1d::new(&g.dense1(), g.k());
-        let mut slot = vec![0; g.k()];
-        for (p, &j) in sorted.perm.iter().enumerate() {
-            if (j as usize) < g.k() {
-                slot[j as usize] = p;
-            }
-        }
-        let inv_sd = sorted
-            .perm
-            .iter()
-            .map(|&j| g.variances.get(j as usize).map_or(1.0, |v| 1.0 / v.sqrt()))
-            .collect();
         Ok(Fisher1d {
             k: g.k(),
-            sorted,
-            inv_sd,
+            dense: g.dense1(),
+            inv_sd: g.variances.iter().map(|v| 1.0 / v.sqrt()).collect(),
             weights: g.weights.clone(),
-            slot,
         })
     }
 
@@ -170,8 +154,7 @@ impl Fisher1d {
         self.k
     }
 
-    /// Write the Fisher vector of the values `x` (eqs. 16-17, `[u_1..u_K, v_1..v_K]`) into `out`
-    /// (`2 k` values). Errors on an empty or non-finite `x` or a wrong `out` length.
+    /// Writes the unnormalised Fisher vector of the values `x` into `out` (`2 k` values).
     pub fn encode_into(&self, x: &[f32], out: &mut [f32]) -> Result<()> {
         if out.len() != 2 * self.k {
             return Err(invalid("out", "length must be 2 k"));
@@ -191,50 +174,40 @@ impl Fisher1d {
     }
 
     fn encode_unchecked(&self, x: &[f32], out: &mut [f32]) {
-        let (k, sd) = (self.k, &self.sorted);
-        let kps = sd.perm.len();
-        with_avx2(
+        const B: usize = BATCH_1D;
+        let k = self.k;
+        with_wide_simd(
             #[inline(always)]
             || {
-                // [u | v] per sorted slot: running total and the current block's part.
-                let mut total = vec![0.0f64; 2 * kps];
-                let mut part = vec![0.0f64; 2 * kps];
-                let mut row = sd.scratch();
-                for xs in x.chunks(BLOCK) {
-                    let (u, v) = part.split_at_mut(kps);
-                    for vs in xs.chunks(ROWS_1D) {
-                        sorted_rows_1d(sd, vs, &mut row);
-                        for (r, &xv) in vs.iter().enumerate() {
-                            let xf = xv as f64;
-                            let inv = 1.0 / row.sum[r];
-                            // Only the chunks with survivors: the rest would add exact zeros.
-                            for h in row.off[r]..row.off[r + 1] {
-                                let rg = row.hc[h] as usize * CH..(row.hc[h] as usize + 1) * CH;
-                                let e: &[f64; CH] = row.e[h * CH..(h + 1) * CH].try_into().unwrap();
-                                let mu: &[f64; CH] = sd.mu[rg.clone()].try_into().unwrap();
-                                let is: &[f64; CH] = self.inv_sd[rg.clone()].try_into().unwrap();
-                                let uu: &mut [f64; CH] = (&mut u[rg.clone()]).try_into().unwrap();
-                                let vv: &mut [f64; CH] = (&mut v[rg]).try_into().unwrap();
-                                for l in 0..CH {
-                                    let q = e[l] * inv;
-                                    let z = (xf - mu[l]) * is[l];
-                                    uu[l] += q * z;
-                                    vv[l] += q * (z * z - 1.0);
-                                }
-                            }
-                        }
+                let mut e = vec![[0.0f64; B]; k];
+                let mut u = vec![[0.0f64; B]; k];
+                let mut v = vec![[0.0f64; B]; k];
+                for xs in x.chunks(B) {
+                    let (xv, live) = batch_of(xs);
+                    let (sum, _) = batch_rows_1d(&self.dense, k, &xv, &mut e);
+                    let mut inv = [0.0f64; B];
+                    for l in 0..B {
+                        inv[l] = live[l] / sum[l];
                     }
-                    for (t, p) in total.iter_mut().zip(part.iter_mut()) {
-                        *t += *p;
-                        *p = 0.0;
+                    for j in 0..k {
+                        if e[j] == [0.0; B] {
+                            continue;
+                        }
+                        let (mu, is) = (self.dense.mu[j], self.inv_sd[j]);
+                        let (ej, uj, vj) = (&e[j], &mut u[j], &mut v[j]);
+                        for l in 0..B {
+                            let q = ej[l] * inv[l];
+                            let z = (xv[l] - mu) * is;
+                            uj[l] += q * z;
+                            vj[l] += q * (z * z - 1.0);
+                        }
                     }
                 }
                 let t = x.len() as f64;
-                for c in 0..k {
-                    let (su, sv) = scales(self.weights[c], t);
-                    let slot = self.slot[c];
-                    out[c] = (total[slot] * su) as f32;
-                    out[k + c] = (total[kps + slot] * sv) as f32;
+                for j in 0..k {
+                    let (su, sv) = scales(self.weights[j], t);
+                    out[j] = (u[j].iter().sum::<f64>() * su) as f32;
+                    out[k + j] = (v[j].iter().sum::<f64>() * sv) as f32;
                 }
             },
         );
@@ -322,7 +295,7 @@ mod tests {
     }
 
     #[test]
-    fn fisher1d_equals_the_sparse_path_bitwise() {
+    fn fisher1d_matches_the_sparse_path() {
         use crate::gmm::tests::{random_1d, values_1d};
         for (k, seed, n) in [(38, 1, 3100), (7, 2, 1500), (13, 3, 1024), (40, 4, 17)] {
             let g = random_1d(k, seed);
@@ -331,15 +304,22 @@ mod tests {
             let f = Fisher1d::new(&g).unwrap();
             let mut got = vec![1.0f32; 2 * k];
             f.encode_into(&x.data, &mut got).unwrap();
-            let bits = |v: &[f32]| v.iter().map(|a| a.to_bits()).collect::<Vec<_>>();
-            assert_eq!(bits(&got), bits(&want), "k {k}");
+            // Same posteriors up to the order of their sum, eqs. 16-17 summed per lane: equal to
+            // rounding, relative to the largest entry.
+            let close = |a: &[f32], b: &[f32]| {
+                let scale = b.iter().fold(0.0f32, |m, v| m.max(v.abs()));
+                a.iter()
+                    .zip(b)
+                    .all(|(x, y)| (x - y).abs() <= 1e-6 * scale + 1e-30)
+            };
+            assert!(close(&got, &want), "k {k}: {got:?} vs {want:?}");
             // Dead components (every fifth) keep zero blocks; live ones are not all zero.
             assert!(got[0] == 0.0 && got[k] == 0.0);
             assert!(got.iter().any(|v| *v != 0.0));
             // `encode` takes the same path, normalisation included.
             let imp = FisherParams::improved();
             let a = encode(&g, &x, &imp).unwrap();
-            assert_eq!(bits(&a), bits(&encode_sparse(&g, &x, &imp).unwrap()));
+            assert!(close(&a, &encode_sparse(&g, &x, &imp).unwrap()));
         }
         let g = random_1d(6, 9);
         let f = Fisher1d::new(&g).unwrap();

@@ -17,9 +17,9 @@
 //!   posteriors equal those of the product path.
 //!   Each pruned attempt first probes a fixed prefix of the rows: a failed full attempt costs
 //!   several product passes, and on real LSF features the bounds rarely prune.
-//! * 1-D data (the FVF layers) skips both: every component is scored exactly in f64 in one
-//!   vectorised pass (padded lanes, a branch-free `exp`) that also accumulates the M-step
-//!   statistics, so EM stores no posteriors.
+//! * 1-D data (the FVF layers) skips both: every component is scored exactly in f64, eight
+//!   values at a time in the lanes of one register ([`batch_rows_1d`], a branch-free `exp`), in
+//!   a pass that also accumulates the M-step statistics, so EM stores no posteriors.
 //! * Convergence on the mean per-point log-likelihood.
 //!
 //! Determinism: fixed row blocks, block-ordered reductions, seeded k-means.
@@ -27,7 +27,7 @@
 use crate::error::{EncodeError, Result};
 use crate::features::{check_fit_input, Features};
 use crate::kmeans::{KMeans, KMeansParams};
-use crate::linalg::{matmul_abt, weighted_sq_dist_f64, with_avx2, BLOCK, LANES};
+use crate::linalg::{matmul_abt, weighted_sq_dist_f64, with_avx2, with_wide_simd, BLOCK, LANES};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
@@ -272,173 +272,8 @@ fn exp_nonpos(t: f64) -> f64 {
     p * scale
 }
 
-/// Values scored together by [`sorted_rows_1d`]: enough packed chunks for independent `exp`
-/// chains (the polynomial is a serial chain; one value's few chunks leave the core idle).
-pub(crate) const ROWS_1D: usize = 8;
-
-/// Lanes of [`Sorted1d`]'s chunks (one AVX2 register of f64).
-pub(crate) const CH: usize = 4;
-
-/// The 1-D E-step constants with the components sorted by mean, in chunks of `CH`: the survivors
-/// within `LOG_MARGIN` of a value's best then sit in a few neighbouring chunks, and only those
-/// get an `exp` and the accumulation (all of it vectorised). `perm[p]` is the original index of
-/// sorted slot `p` (padding maps to `k`, a spare slot).
-pub(crate) struct Sorted1d {
-    /// Original component count.
-    pub(crate) k: usize,
-    /// Original index of each sorted slot (padded to a multiple of `CH`).
-    pub(crate) perm: Vec<u32>,
-    /// Means, sorted (padding 0).
-    pub(crate) mu: Vec<f64>,
-    iv: Vec<f64>,
-    c0: Vec<f64>,
-    /// Padded length of the original order (a multiple of `LANES_F64`), for the dense sum.
-    kpo: usize,
-}
-
-/// Scratch of [`sorted_rows_1d`]: per value of a batch, the chunks holding survivors.
-pub(crate) struct Rows1s {
-    lp: Vec<f64>,
-    /// Packed `lp - max` of each hit chunk, then its `exp` (0 for a dropped slot).
-    pub(crate) e: Vec<f64>,
-    /// Packed `lp` of each hit chunk (for the exact keep test).
-    lpk: Vec<f64>,
-    /// Chunk index of each packed hit; value `r` owns hits `off[r]..off[r + 1]`.
-    pub(crate) hc: Vec<u32>,
-    /// Hit ranges, `ROWS_1D + 1` entries.
-    pub(crate) off: [usize; ROWS_1D + 1],
-    /// `sum_j e_j` per value.
-    pub(crate) sum: [f64; ROWS_1D],
-    /// `max_j lp_j` per value.
-    pub(crate) mx: [f64; ROWS_1D],
-    /// `e` in the original order (all zero between values), for the lane-exact sum.
-    orig: Vec<f64>,
-}
-
-impl Sorted1d {
-    /// From the dense constants (`dn` padded in the original order).
-    pub(crate) fn new(dn: &Dense1, k: usize) -> Sorted1d {
-        let mut order: Vec<u32> = (0..k as u32).collect();
-        order.sort_by(|&a, &b| {
-            dn.mu[a as usize]
-                .total_cmp(&dn.mu[b as usize])
-                .then(a.cmp(&b))
-        });
-        let kps = k.div_ceil(CH) * CH;
-        order.resize(kps, k as u32);
-        let pick = |v: &[f64], pad: f64| -> Vec<f64> {
-            order
-                .iter()
-                .map(|&j| if (j as usize) < k { v[j as usize] } else { pad })
-                .collect()
-        };
-        Sorted1d {
-            k,
-            mu: pick(&dn.mu, 0.0),
-            iv: pick(&dn.iv, 1.0),
-            c0: pick(&dn.c0, f64::NEG_INFINITY),
-            perm: order,
-            kpo: dn.c0.len(),
-        }
-    }
-
-    /// Scratch for this mixture.
-    pub(crate) fn scratch(&self) -> Rows1s {
-        let kps = self.perm.len();
-        // Room for every chunk of every value, plus one spare chunk for the 8-lane exp loop.
-        let packed = ROWS_1D * kps + LANES_F64;
-        Rows1s {
-            lp: vec![0.0; kps],
-            e: vec![0.0; packed],
-            lpk: vec![0.0; packed],
-            hc: vec![0; ROWS_1D * kps / CH + 1],
-            off: [0; ROWS_1D + 1],
-            sum: [0.0; ROWS_1D],
-            mx: [0.0; ROWS_1D],
-            orig: vec![0.0; self.kpo.max(self.k + 1)],
-        }
-    }
-}
-
-/// Score every component at each value of `xs` (at most `ROWS_1D`); for each value, pack the
-/// chunks holding a component within `LOG_MARGIN` of its best, with `exp(lp_j - max)` there (0
-/// for the dropped slots), and give its `sum_j e_j` and max. The `exp` runs on the packed chunks
-/// of all values in one vectorised loop. Same bits as the dense pass ([`dense_row_1d`]): the
-/// survivors are scattered back to the original order and summed lane by lane
-/// there, and a chunk without survivors would only add exact zeros.
-#[inline(always)]
-pub(crate) fn sorted_rows_1d(sd: &Sorted1d, xs: &[f32], s: &mut Rows1s) {
-    debug_assert!(xs.len() <= ROWS_1D);
-    let mut nh = 0;
-    for (r, &xv) in xs.iter().enumerate() {
-        let x = xv as f64;
-        let mut lanes = [f64::NEG_INFINITY; CH];
-        for (c, lv) in s.lp.chunks_exact_mut(CH).enumerate() {
-            let rg = c * CH..(c + 1) * CH;
-            *<&mut [f64; CH]>::try_from(lv).unwrap() = score_chunk(
-                x,
-                &sd.mu[rg.clone()],
-                &sd.iv[rg.clone()],
-                &sd.c0[rg],
-                &mut lanes,
-            );
-        }
-        let mx = lanes.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
-        let thr = mx - LOG_MARGIN;
-        // Branch-free packing of the hit chunks (always written, kept or not).
-        for (c, lv) in s.lp.chunks_exact(CH).enumerate() {
-            let lv: &[f64; CH] = lv.try_into().unwrap();
-            let hit = lv.iter().fold(false, |h, &v| h | (v >= thr));
-            let ev: &mut [f64; CH] = (&mut s.e[nh * CH..(nh + 1) * CH]).try_into().unwrap();
-            let kv: &mut [f64; CH] = (&mut s.lpk[nh * CH..(nh + 1) * CH]).try_into().unwrap();
-            for l in 0..CH {
-                ev[l] = lv[l] - mx;
-            }
-            *kv = *lv;
-            s.hc[nh] = c as u32;
-            nh += hit as usize;
-        }
-        s.mx[r] = mx;
-        s.off[r + 1] = nh;
-    }
-    let packed = (nh * CH).div_ceil(LANES_F64) * LANES_F64;
-    for ev in s.e[..packed].chunks_exact_mut(LANES_F64) {
-        for v in ev.iter_mut() {
-            *v = exp_nonpos(*v);
-        }
-    }
-    for r in 0..xs.len() {
-        let thr = s.mx[r] - LOG_MARGIN;
-        let hits = s.off[r]..s.off[r + 1];
-        for h in hits.clone() {
-            let rg = h * CH..(h + 1) * CH;
-            let c = s.hc[h] as usize;
-            for (l, (e, &lp)) in s.e[rg.clone()].iter_mut().zip(&s.lpk[rg]).enumerate() {
-                if lp < thr {
-                    *e = 0.0;
-                }
-                s.orig[sd.perm[c * CH + l] as usize] = *e;
-            }
-        }
-        let mut sums = [0.0f64; LANES_F64];
-        for ov in s.orig[..sd.kpo].chunks_exact(LANES_F64) {
-            for l in 0..LANES_F64 {
-                sums[l] += ov[l];
-            }
-        }
-        for h in hits {
-            let c = s.hc[h] as usize;
-            for l in 0..CH {
-                s.orig[sd.perm[c * CH + l] as usize] = 0.0;
-            }
-        }
-        s.sum[r] = ((sums[0] + sums[4]) + (sums[1] + sums[5]))
-            + ((sums[2] + sums[6]) + (sums[3] + sums[7]));
-    }
-}
-
 /// Log-scores `c0 - (x - mu)^2 iv / 2` of one chunk of `N` components, with the running lane
-/// maxima updated; the one expression of the dense and sorted 1-D passes (and, in 1-D, of
+/// maxima updated; the expression of the dense 1-D pass and of [`batch_rows_1d`] (and, in 1-D, of
 /// `weighted_sq_dist_f64`), so that both give the same bits.
 #[inline(always)]
 fn score_chunk<const N: usize>(
@@ -464,7 +299,7 @@ fn score_chunk<const N: usize>(
 }
 
 /// The dense E-step row (every component gets an `exp`; [`Gmm::posteriors`] and the reference
-/// of [`sorted_rows_1d`]): fill `e[j]` with `exp(lp_j - max)` for the components within
+/// of [`batch_rows_1d`]): fill `e[j]` with `exp(lp_j - max)` for the components within
 /// `LOG_MARGIN` of the best (0 for the rest) at the value `x`, and return `(sum_j e[j], max)`.
 #[inline(always)]
 pub(crate) fn dense_row_1d(dn: &Dense1, x: f64, e: &mut [f64]) -> (f64, f64) {
@@ -495,6 +330,71 @@ pub(crate) fn dense_row_1d(dn: &Dense1, x: f64, e: &mut [f64]) -> (f64, f64) {
     let sum =
         ((sums[0] + sums[4]) + (sums[1] + sums[5])) + ((sums[2] + sums[6]) + (sums[3] + sums[7]));
     (sum, mx)
+}
+
+/// Values per batch of [`batch_rows_1d`] (one AVX-512 register of f64, two of AVX2).
+pub(crate) const BATCH_1D: usize = 8;
+
+/// The 1-D E-step of a batch of values, vectorised across the values instead of across the
+/// components: `e[j][l] = exp(lp_j(x_l) - max_j lp_j(x_l))` for the components within
+/// `LOG_MARGIN` of the best at `x_l` (0 for the rest, as on every other path), with the lane's
+/// `(sum_j e[j][l], max)`. Each value's arithmetic is [`dense_row_1d`]'s (same score and `exp`);
+/// only the posterior sum runs over the components in order instead of in eight partial sums.
+/// Across values every operation is a whole register, and no component needs sorting, packing
+/// or a scatter back (the sorted, pruned kernel this replaced cost about 250 ns per value and
+/// 38-component layer; this costs about a sixth, see the FVF module doc).
+#[inline(always)]
+pub(crate) fn batch_rows_1d(
+    dn: &Dense1,
+    k: usize,
+    x: &[f64; BATCH_1D],
+    e: &mut [[f64; BATCH_1D]],
+) -> ([f64; BATCH_1D], [f64; BATCH_1D]) {
+    const B: usize = BATCH_1D;
+    let mut mx = [f64::NEG_INFINITY; B];
+    for (j, ej) in e[..k].iter_mut().enumerate() {
+        let (mu, iv, c0) = (dn.mu[j], dn.iv[j], dn.c0[j]);
+        for l in 0..B {
+            let q = x[l] - mu;
+            let lp = c0 - 0.5 * (q * q * iv);
+            ej[l] = lp;
+            mx[l] = if lp > mx[l] { lp } else { mx[l] };
+        }
+    }
+    let mut thr = [0.0f64; B];
+    for l in 0..B {
+        thr[l] = mx[l] - LOG_MARGIN;
+    }
+    let mut sum = [0.0f64; B];
+    for ej in e[..k].iter_mut() {
+        // A component far below the best at every value of the batch (most of them: a batch is
+        // eight neighbouring vertices) needs no `exp`.
+        if (0..B).all(|l| ej[l] < thr[l]) {
+            *ej = [0.0; B];
+            continue;
+        }
+        for l in 0..B {
+            let lp = ej[l];
+            let v = exp_nonpos(lp - mx[l]);
+            let v = if lp >= thr[l] { v } else { 0.0 };
+            ej[l] = v;
+            sum[l] += v;
+        }
+    }
+    (sum, mx)
+}
+
+/// `x` widened to a full batch: the values, then copies of the first (their lanes get weight
+/// 0 in the returned mask).
+#[inline(always)]
+pub(crate) fn batch_of(xs: &[f32]) -> ([f64; BATCH_1D], [f64; BATCH_1D]) {
+    let mut x = [xs[0] as f64; BATCH_1D];
+    let mut live = [0.0f64; BATCH_1D];
+    for (l, &v) in xs.iter().take(BATCH_1D).enumerate() {
+        x[l] = v as f64;
+        live[l] = 1.0;
+    }
+    (x, live)
 }
 
 /// Per-model constants of the E-step, derived from the parameters (not serialised).
@@ -979,37 +879,51 @@ impl Gmm {
 
     /// One fused EM pass over 1-D data: the summed log-likelihood and the M-step statistics
     /// `[s0, s1, s2]` per component (row-major `k x 3`, moments about the training centre),
-    /// accumulated per fixed row block and reduced in block order.
+    /// accumulated per lane of [`batch_rows_1d`] within each fixed row block, lanes summed in
+    /// order, blocks reduced in block order.
     fn em_pass_1d(&self, x: &Features) -> (f64, Vec<f64>) {
+        const B: usize = BATCH_1D;
         let dn = self.dense1();
         let k = self.k();
-        let kp = dn.c0.len();
         let c = self.centre[0];
         let parts: Vec<(f64, Vec<f64>)> = x
             .data
             .par_chunks(BLOCK)
             .map(|xs| {
-                with_avx2(
+                with_wide_simd(
                     #[inline(always)]
                     || {
-                        let mut e = vec![0.0f64; kp];
-                        let mut acc = vec![0.0f64; 3 * kp];
-                        let (s0, rest) = acc.split_at_mut(kp);
-                        let (s1, s2) = rest.split_at_mut(kp);
+                        let mut e = vec![[0.0f64; B]; k];
+                        let mut acc = vec![[0.0f64; B]; 3 * k];
                         let mut ll = 0.0;
-                        for &v in xs {
-                            let (sum, mx) = dense_row_1d(&dn, v as f64, &mut e);
-                            ll += mx + sum.ln();
-                            let inv = 1.0 / sum;
-                            let xc = v as f64 - c;
-                            for j in 0..kp {
-                                let g = e[j] * inv;
-                                let gx = g * xc;
-                                s0[j] += g;
-                                s1[j] += gx;
-                                s2[j] += gx * xc;
+                        for vs in xs.chunks(B) {
+                            let (xv, live) = batch_of(vs);
+                            let (sum, mx) = batch_rows_1d(&dn, k, &xv, &mut e);
+                            let mut inv = [0.0f64; B];
+                            let mut xc = [0.0f64; B];
+                            for l in 0..vs.len() {
+                                ll += mx[l] + sum[l].ln();
+                            }
+                            for l in 0..B {
+                                inv[l] = live[l] / sum[l];
+                                xc[l] = xv[l] - c;
+                            }
+                            for (j, ej) in e.iter().enumerate() {
+                                if *ej == [0.0; B] {
+                                    continue;
+                                }
+                                let (s0, rest) = acc[3 * j..3 * j + 3].split_at_mut(1);
+                                let (s1, s2) = rest.split_at_mut(1);
+                                for l in 0..B {
+                                    let g = ej[l] * inv[l];
+                                    let gx = g * xc[l];
+                                    s0[0][l] += g;
+                                    s1[0][l] += gx;
+                                    s2[0][l] += gx * xc[l];
+                                }
                             }
                         }
+                        let acc = acc.iter().map(|a| a.iter().sum::<f64>()).collect();
                         (ll, acc)
                     },
                 )
@@ -1019,11 +933,7 @@ impl Gmm {
         let mut acc = vec![0.0f64; 3 * k];
         for (l, p) in parts {
             ll += l;
-            for j in 0..k {
-                acc[3 * j] += p[j];
-                acc[3 * j + 1] += p[kp + j];
-                acc[3 * j + 2] += p[2 * kp + j];
-            }
+            acc.iter_mut().zip(&p).for_each(|(a, b)| *a += b);
         }
         (ll, acc)
     }
@@ -1447,45 +1357,5 @@ pub(crate) mod tests {
                 _ => rng.random_range(-35.0f32..35.0),
             })
             .collect()
-    }
-
-    #[test]
-    fn sorted_rows_equal_the_dense_row_bitwise() {
-        for (k, seed) in [(38, 1), (7, 2), (13, 3), (40, 4), (1, 5)] {
-            let mut g = random_1d(k.max(2), seed);
-            if k == 1 {
-                g.weights = vec![1.0, 0.0];
-            }
-            let dn = g.dense1();
-            let sd = Sorted1d::new(&dn, g.k());
-            let mut row = sd.scratch();
-            let mut e = vec![0.0; dn.c0.len()];
-            let xs = values_1d(2000, seed + 10);
-            let mut dropped = 0;
-            for vs in xs.chunks(ROWS_1D) {
-                sorted_rows_1d(&sd, vs, &mut row);
-                for (r, &v) in vs.iter().enumerate() {
-                    let (sum, mx) = dense_row_1d(&dn, v as f64, &mut e);
-                    assert_eq!(sum.to_bits(), row.sum[r].to_bits(), "k {k} x {v}");
-                    assert_eq!(mx.to_bits(), row.mx[r].to_bits());
-                    let mut got = vec![0.0f64; g.k()];
-                    for h in row.off[r]..row.off[r + 1] {
-                        let c = row.hc[h] as usize;
-                        for l in 0..CH {
-                            let j = sd.perm[c * CH + l] as usize;
-                            if j < g.k() {
-                                got[j] = row.e[h * CH + l];
-                            }
-                        }
-                    }
-                    for j in 0..g.k() {
-                        assert_eq!(got[j].to_bits(), e[j].to_bits(), "k {k} x {v} j {j}");
-                        dropped += (e[j] == 0.0) as usize;
-                    }
-                }
-            }
-            // The windows really drop components (dead ones and far ones).
-            assert!(dropped >= xs.len(), "k {k}: {dropped}");
-        }
     }
 }

@@ -138,3 +138,22 @@ pub(crate) fn with_avx2<R>(f: impl FnOnce() -> R) -> R {
     }
     f()
 }
+
+/// [`with_avx2`], preferring AVX-512F when the CPU has it: for the value-batched 1-D E-step,
+/// whose eight-lane f64 arrays are one AVX-512 register. Same bits on every path (no FMA
+/// contraction).
+#[inline(always)]
+pub(crate) fn with_wide_simd<R>(f: impl FnOnce() -> R) -> R {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::is_x86_feature_detected!("avx512f") {
+            #[target_feature(enable = "avx512f")]
+            unsafe fn run<R>(f: impl FnOnce() -> R) -> R {
+                f()
+            }
+            // SAFETY: the CPU supports AVX-512F (checked just above).
+            return unsafe { run(f) };
+        }
+    }
+    with_avx2(f)
+}

@@ -8,8 +8,18 @@ use serde::{de::DeserializeOwned, Serialize};
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
-/// Writes `bytes` to `path` atomically: a temporary file in the same folder, then a rename.
+/// Writes `bytes` to `path` atomically: a temporary file in the same folder, flushed to disk,
+/// then a rename.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
+    write_replacing(path, bytes, true)
+}
+
+/// [`write_atomic`] with the flush to disk optional. Without it, a process that is killed still
+/// never leaves a half-written file (the rename is atomic), but a crash of the whole machine may;
+/// the cache takes that risk, since a corrupt entry reads as absent and is recomputed, and the
+/// flush held a worker thread idle for each of the 20 MB of eigenpairs and signatures that a
+/// 10K-vertex mesh writes.
+fn write_replacing(path: &Path, bytes: &[u8], sync: bool) -> std::io::Result<()> {
     let dir = match path.parent() {
         Some(d) if !d.as_os_str().is_empty() => d,
         _ => Path::new("."),
@@ -17,7 +27,9 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
     std::fs::create_dir_all(dir)?;
     let mut tmp = tempfile::NamedTempFile::new_in(dir)?;
     tmp.write_all(bytes)?;
-    tmp.as_file().sync_data()?;
+    if sync {
+        tmp.as_file().sync_data()?;
+    }
     tmp.persist(path).map_err(|e| e.error)?;
     Ok(())
 }
@@ -73,7 +85,7 @@ impl DiskCache {
             return Ok(());
         };
         let bytes = bincode::serialize(&(key, value)).map_err(std::io::Error::other)?;
-        write_atomic(&path, &bytes)
+        write_replacing(&path, &bytes, false)
     }
 
     /// Returns the cached value for `key`, or computes, stores and returns it.

@@ -365,7 +365,7 @@ impl Family for Fvf {
                 dim = pk[w].1;
             }
             let key = format!(
-                "fvf-gmm-v2;sig={};dict={};K={};max={};iter={};k={};seed={}",
+                "fvf-gmm-v3;sig={};dict={};K={};max={};iter={};k={};seed={}",
                 sig.tag(),
                 dict_hashes.join(","),
                 p.components,

@@ -82,13 +82,13 @@
 //! converged when the first basis was full, because the slow pairs are the poorly separated
 //! top of the wanted set.
 
+use crate::interleaved_llt::InterleavedLlt;
 use crate::{LaplaceBeltrami, SpectralError};
 use faer::dyn_stack::{MemBuffer, MemStack};
 use faer::linalg::matmul::matmul;
 use faer::reborrow::{Reborrow, ReborrowMut};
-use faer::sparse::linalg::cholesky::{factorize_symbolic_cholesky, LltRef, SymbolicCholesky};
+use faer::sparse::linalg::cholesky::{factorize_symbolic_cholesky, SymbolicCholesky};
 use faer::sparse::linalg::matmul::sparse_dense_matmul;
-use faer::Conj;
 use faer::{Accum, Mat, MatMut, MatRef, Par, Side};
 use nonrigid_mesh::cache::DiskCache;
 use nonrigid_mesh::TriMesh;
@@ -508,14 +508,31 @@ pub static DGKS_COUNT: std::sync::atomic::AtomicUsize = std::sync::atomic::Atomi
 pub static SECOND_PASS_COUNT: std::sync::atomic::AtomicUsize =
     std::sync::atomic::AtomicUsize::new(0);
 
-/// `M`-inner product of two vectors.
+/// `M`-inner product of two vectors, summed in eight interleaved lanes (then the lanes in order,
+/// then the tail): a single running sum is one dependent add per entry, which made the
+/// in-block Gram-Schmidt latency-bound.
 #[inline]
 fn mdot(m: &[f64], a: &[f64], b: &[f64]) -> f64 {
-    m.iter()
-        .zip(a)
-        .zip(b)
-        .map(|((m, a), b)| m * a * b)
-        .sum::<f64>()
+    const LANES: usize = 8;
+    let len = m.len().min(a.len()).min(b.len());
+    let (m, a, b) = (&m[..len], &a[..len], &b[..len]);
+    let mut acc = [0.0f64; LANES];
+    let (mc, ac, bc) = (
+        m.chunks_exact(LANES),
+        a.chunks_exact(LANES),
+        b.chunks_exact(LANES),
+    );
+    let tail = len - len % LANES;
+    for ((m, a), b) in mc.zip(ac).zip(bc) {
+        for l in 0..LANES {
+            acc[l] += m[l] * a[l] * b[l];
+        }
+    }
+    let mut s = acc.iter().sum::<f64>();
+    for i in tail..len {
+        s += m[i] * a[i] * b[i];
+    }
+    s
 }
 
 /// `a -= r * b`.
@@ -554,49 +571,6 @@ pub(crate) fn llt_factor(
         )
         .map_err(|e| format!("{e:?}"))?;
     Ok((symbolic, values))
-}
-
-/// A sparse Cholesky factor of `K = L - sigma M` (faer's supernodal/simplicial LLT, AMD
-/// ordering), solved column-chunk-parallel with sequential kernels: faer's own parallel
-/// solve with a few right-hand sides spent more time in coordination than in the solve.
-struct Factor {
-    symbolic: SymbolicCholesky<usize>,
-    values: Vec<f64>,
-}
-
-impl Factor {
-    fn new(
-        k: faer::sparse::SparseColMatRef<'_, usize, f64>,
-        sigma: f64,
-    ) -> Result<Self, SpectralError> {
-        let (symbolic, values) = llt_factor(k, Par::rayon(0))
-            .map_err(|reason| SpectralError::Factorization { sigma, reason })?;
-        Ok(Factor { symbolic, values })
-    }
-
-    /// Solves `K x = rhs` in place, column chunks in parallel.
-    fn solve(&self, rhs: MatMut<'_, f64>) {
-        use rayon::prelude::*;
-        let threads = rayon::current_num_threads().max(1);
-        let b = rhs.ncols();
-        let per = b.div_ceil(threads).max(1);
-        let mut parts = Vec::new();
-        let mut rest = rhs;
-        while rest.ncols() > 0 {
-            let take = per.min(rest.ncols());
-            let (a, r) = rest.split_at_col_mut(take);
-            parts.push(a);
-            rest = r;
-        }
-        let llt = LltRef::new(&self.symbolic, &self.values);
-        parts.into_par_iter().for_each(|part| {
-            let mut buf = MemBuffer::new(
-                self.symbolic
-                    .solve_in_place_scratch::<f64>(part.ncols(), Par::Seq),
-            );
-            llt.solve_in_place_with_conj(Conj::No, part, Par::Seq, MemStack::new(&mut buf));
-        });
-    }
 }
 
 /// Rows per chunk of the tall-skinny products (a chunk of `V` stays in the last-level cache
@@ -719,13 +693,19 @@ impl Basis<'_> {
         if j == 0 {
             return coef;
         }
-        let mut mw = Mat::<f64>::zeros(n, b);
+        let mut mw_buf = crate::scratch::take(n * b);
+        let mut mw = MatMut::from_column_major_slice_mut(&mut mw_buf, n, b);
         let mut c = Mat::<f64>::zeros(j, b);
         let mass = self.mass;
-        let weigh = |w: MatRef<'_, f64>, mw: &mut Mat<f64>| {
+        let weigh = |w: MatRef<'_, f64>, mw: &mut MatMut<'_, f64>| {
             for col in 0..b {
                 let src = w.col(col).try_as_col_major().unwrap().as_slice();
-                let dst = mw.col_as_slice_mut(col);
+                let dst = mw
+                    .rb_mut()
+                    .col_mut(col)
+                    .try_as_col_major_mut()
+                    .unwrap()
+                    .as_slice_mut();
                 for i in 0..n {
                     dst[i] = mass[i] * src[i];
                 }
@@ -764,6 +744,7 @@ impl Basis<'_> {
             SECOND_PASS_COUNT.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
             pass(0, &mut w, &mut coef);
         }
+        crate::scratch::put(mw_buf);
         coef
     }
 
@@ -874,9 +855,14 @@ fn lanczos(
         }
     }
     let t_factor = std::time::Instant::now();
-    let llt = Factor::new(kmat.as_ref(), sigma)?;
+    let llt = InterleavedLlt::new(kmat.as_ref())
+        .map_err(|reason| SpectralError::Factorization { sigma, reason })?;
     if std::env::var_os("NONRIGID_EIGEN_TRACE").is_some() {
-        eprintln!("eigen: factor {:.3} s", t_factor.elapsed().as_secs_f64());
+        eprintln!(
+            "eigen: factor {:.3} s, {} entries",
+            t_factor.elapsed().as_secs_f64(),
+            llt.nnz()
+        );
     }
     drop(kmat);
     let l1 = norm1(lb);
@@ -947,15 +933,7 @@ fn lanczos(
             // w = (K^-1 M)^power v for the active block.
             w.copy_from(basis.v.as_ref().subcols(known, b));
             let t0 = std::time::Instant::now();
-            for _ in 0..operator_power(opts) {
-                for c in 0..b {
-                    w.col_as_slice_mut(c)
-                        .iter_mut()
-                        .zip(mass)
-                        .for_each(|(x, m)| *x *= m);
-                }
-                llt.solve(w.as_mut());
-            }
+            llt.apply(w.as_mut(), mass, operator_power(opts));
             t_solve += t0.elapsed().as_secs_f64();
             let t0 = std::time::Instant::now();
             let orig: Vec<f64> = (0..b)

@@ -22,7 +22,9 @@
 pub mod eigen;
 pub mod error;
 pub mod heat_geodesic;
+mod interleaved_llt;
 pub mod laplacian;
+mod scratch;
 pub mod signatures;
 
 pub use eigen::{EigenOptions, EigenPairs};

@@ -1,0 +1,356 @@
+//! Sparse Cholesky solves for a block of right-hand sides stored *interleaved* (vertex-major:
+//! the `p` values of one row side by side), for the eigensolver's shift-invert steps.
+//!
+//! The factor is faer's simplicial LLT (AMD ordering); only the triangular solves are
+//! hand-written. faer solves a block four columns at a time, each column strided by `n`, so a
+//! block of 16 reads the factor four times and touches one value per cache line; a 10K-vertex
+//! mesh spent about 30% of its eigen-solve there (perf). Here one sweep over the factor updates
+//! all `p` right-hand sides of a row with contiguous vector operations, and the mass weighting
+//! between the two solves of the squared operator happens in the permuted, interleaved order, so
+//! the block is gathered and scattered once per step. The kernels are compiled for AVX-512 or
+//! AVX2 when the CPU has them (chosen at run time; no FMA contraction, so the arithmetic is the
+//! plain multiply-then-subtract of the portable path).
+
+use faer::dyn_stack::{MemBuffer, MemStack};
+use faer::reborrow::{Reborrow, ReborrowMut};
+use faer::sparse::linalg::cholesky::{
+    factorize_symbolic_cholesky, CholeskySymbolicParams, SymbolicCholeskyRaw,
+};
+use faer::sparse::linalg::SupernodalThreshold;
+use faer::{MatMut, Par, Side};
+
+/// `L L^T = P K P^T` with the diagonal of `L` kept as reciprocals and the strictly lower part in
+/// compressed columns.
+pub(crate) struct InterleavedLlt {
+    n: usize,
+    col_ptr: Vec<usize>,
+    row_idx: Vec<u32>,
+    vals: Vec<f64>,
+    inv_diag: Vec<f64>,
+    /// `perm[i]` is the original row of permuted row `i`.
+    perm: Vec<u32>,
+}
+
+impl InterleavedLlt {
+    /// Factors the symmetric positive definite `k` (lower triangle read); errors are faer's, as
+    /// text.
+    pub(crate) fn new(k: faer::sparse::SparseColMatRef<'_, usize, f64>) -> Result<Self, String> {
+        let n = k.nrows();
+        if n > u32::MAX as usize {
+            return Err(format!("{n} rows exceed the 32-bit row index"));
+        }
+        let params = CholeskySymbolicParams {
+            supernodal_flop_ratio_threshold: SupernodalThreshold::FORCE_SIMPLICIAL,
+            ..Default::default()
+        };
+        let symbolic =
+            factorize_symbolic_cholesky(k.symbolic(), Side::Lower, Default::default(), params)
+                .map_err(|e| format!("{e:?}"))?;
+        let mut values = vec![0.0f64; symbolic.len_val()];
+        let par = Par::Seq;
+        let mut buf = MemBuffer::try_new(
+            symbolic.factorize_numeric_llt_scratch::<f64>(par, Default::default()),
+        )
+        .map_err(|e| format!("{e:?}"))?;
+        symbolic
+            .factorize_numeric_llt::<f64>(
+                &mut values,
+                k,
+                Side::Lower,
+                Default::default(),
+                par,
+                MemStack::new(&mut buf),
+                Default::default(),
+            )
+            .map_err(|e| format!("{e:?}"))?;
+        let SymbolicCholeskyRaw::Simplicial(s) = symbolic.raw() else {
+            return Err("faer returned a supernodal factor where simplicial was forced".into());
+        };
+        let (cp, ri) = (s.col_ptr(), s.row_idx());
+        let mut col_ptr = Vec::with_capacity(n + 1);
+        let mut row_idx = Vec::with_capacity(values.len().saturating_sub(n));
+        let mut vals = Vec::with_capacity(values.len().saturating_sub(n));
+        let mut inv_diag = Vec::with_capacity(n);
+        col_ptr.push(0);
+        for j in 0..n {
+            let (a, b) = (cp[j], cp[j + 1]);
+            // faer stores the diagonal first in each column.
+            if a == b || ri[a] != j {
+                return Err(format!(
+                    "column {j} of the factor does not start at its diagonal"
+                ));
+            }
+            inv_diag.push(values[a].recip());
+            for p in a + 1..b {
+                if ri[p] <= j {
+                    return Err(format!("column {j} of the factor is not strictly lower"));
+                }
+                row_idx.push(ri[p] as u32);
+                vals.push(values[p]);
+            }
+            col_ptr.push(row_idx.len());
+        }
+        let perm = match symbolic.perm() {
+            Some(p) => p.arrays().0.iter().map(|&i| i as u32).collect(),
+            None => (0..n as u32).collect(),
+        };
+        Ok(InterleavedLlt {
+            n,
+            col_ptr,
+            row_idx,
+            vals,
+            inv_diag,
+            perm,
+        })
+    }
+
+    /// Entries of the factor, diagonal included.
+    pub(crate) fn nnz(&self) -> usize {
+        self.vals.len() + self.n
+    }
+
+    /// `w <- (K^-1 D)^power w` with `D = diag(weights)`, column chunks in parallel (one chunk
+    /// per rayon thread).
+    pub(crate) fn apply(&self, w: MatMut<'_, f64>, weights: &[f64], power: usize) {
+        use rayon::prelude::*;
+        assert_eq!(w.nrows(), self.n);
+        assert_eq!(weights.len(), self.n);
+        let threads = rayon::current_num_threads().max(1);
+        let per = w.ncols().div_ceil(threads).max(1);
+        let mut parts = Vec::new();
+        let mut rest = w;
+        while rest.ncols() > 0 {
+            let take = per.min(rest.ncols());
+            let (a, r) = rest.split_at_col_mut(take);
+            parts.push(a);
+            rest = r;
+        }
+        let permuted: Vec<f64> = self.perm.iter().map(|&o| weights[o as usize]).collect();
+        parts
+            .into_par_iter()
+            .for_each(|part| self.apply_part(part, &permuted, power));
+    }
+
+    fn apply_part(&self, mut w: MatMut<'_, f64>, permuted: &[f64], power: usize) {
+        let (n, p) = (self.n, w.ncols());
+        let mut y = crate::scratch::take(n * p);
+        for r in 0..p {
+            let col = w.rb().col(r).try_as_col_major().unwrap().as_slice();
+            for (i, &o) in self.perm.iter().enumerate() {
+                y[i * p + r] = permuted[i] * col[o as usize];
+            }
+        }
+        for step in 0..power {
+            if step > 0 {
+                for (row, &d) in y.chunks_exact_mut(p).zip(permuted) {
+                    row.iter_mut().for_each(|x| *x *= d);
+                }
+            }
+            self.solve_interleaved(&mut y, p);
+        }
+        for r in 0..p {
+            let col = w
+                .rb_mut()
+                .col_mut(r)
+                .try_as_col_major_mut()
+                .unwrap()
+                .as_slice_mut();
+            for (i, &o) in self.perm.iter().enumerate() {
+                col[o as usize] = y[i * p + r];
+            }
+        }
+        crate::scratch::put(y);
+    }
+
+    /// Solves `L L^T y = y` in place for `p` interleaved right-hand sides (permuted order).
+    fn solve_interleaved(&self, y: &mut [f64], p: usize) {
+        #[cfg(target_arch = "x86_64")]
+        {
+            if std::is_x86_feature_detected!("avx512f") {
+                // SAFETY: the CPU supports AVX-512F (checked just above).
+                return unsafe { self.solve_avx512(y, p) };
+            }
+            if std::is_x86_feature_detected!("avx2") {
+                // SAFETY: the CPU supports AVX2 (checked just above).
+                return unsafe { self.solve_avx2(y, p) };
+            }
+        }
+        self.solve_dispatch(y, p)
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx512f")]
+    unsafe fn solve_avx512(&self, y: &mut [f64], p: usize) {
+        self.solve_dispatch(y, p)
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn solve_avx2(&self, y: &mut [f64], p: usize) {
+        self.solve_dispatch(y, p)
+    }
+
+    #[inline(always)]
+    fn solve_dispatch(&self, y: &mut [f64], p: usize) {
+        match p {
+            16 => self.solve_fixed::<16>(y),
+            8 => self.solve_fixed::<8>(y),
+            4 => self.solve_fixed::<4>(y),
+            _ => self.solve_any(y, p),
+        }
+    }
+
+    /// Forward then backward substitution with `P` right-hand sides known at compile time.
+    #[inline(always)]
+    fn solve_fixed<const P: usize>(&self, y: &mut [f64]) {
+        let n = self.n;
+        for j in 0..n {
+            let (head, tail) = y.split_at_mut((j + 1) * P);
+            let yj: &mut [f64; P] = (&mut head[j * P..]).try_into().unwrap();
+            let d = self.inv_diag[j];
+            yj.iter_mut().for_each(|x| *x *= d);
+            let yj = *yj;
+            for q in self.col_ptr[j]..self.col_ptr[j + 1] {
+                let at = (self.row_idx[q] as usize - j - 1) * P;
+                let l = self.vals[q];
+                let yi: &mut [f64; P] = (&mut tail[at..at + P]).try_into().unwrap();
+                for r in 0..P {
+                    yi[r] -= l * yj[r];
+                }
+            }
+        }
+        for j in (0..n).rev() {
+            let (head, tail) = y.split_at_mut((j + 1) * P);
+            let yj: &mut [f64; P] = (&mut head[j * P..]).try_into().unwrap();
+            let mut acc = *yj;
+            for q in self.col_ptr[j]..self.col_ptr[j + 1] {
+                let at = (self.row_idx[q] as usize - j - 1) * P;
+                let l = self.vals[q];
+                let yi: &[f64; P] = (&tail[at..at + P]).try_into().unwrap();
+                for r in 0..P {
+                    acc[r] -= l * yi[r];
+                }
+            }
+            let d = self.inv_diag[j];
+            for r in 0..P {
+                yj[r] = acc[r] * d;
+            }
+        }
+    }
+
+    /// [`Self::solve_fixed`] for any number of right-hand sides.
+    #[inline(always)]
+    fn solve_any(&self, y: &mut [f64], p: usize) {
+        let n = self.n;
+        let mut acc = vec![0.0f64; p];
+        for j in 0..n {
+            let (head, tail) = y.split_at_mut((j + 1) * p);
+            let yj = &mut head[j * p..];
+            let d = self.inv_diag[j];
+            yj.iter_mut().for_each(|x| *x *= d);
+            for q in self.col_ptr[j]..self.col_ptr[j + 1] {
+                let at = (self.row_idx[q] as usize - j - 1) * p;
+                let l = self.vals[q];
+                tail[at..at + p]
+                    .iter_mut()
+                    .zip(yj.iter())
+                    .for_each(|(yi, &x)| *yi -= l * x);
+            }
+        }
+        for j in (0..n).rev() {
+            let (head, tail) = y.split_at_mut((j + 1) * p);
+            let yj = &mut head[j * p..];
+            acc.copy_from_slice(yj);
+            for q in self.col_ptr[j]..self.col_ptr[j + 1] {
+                let at = (self.row_idx[q] as usize - j - 1) * p;
+                let l = self.vals[q];
+                acc.iter_mut()
+                    .zip(&tail[at..at + p])
+                    .for_each(|(a, &x)| *a -= l * x);
+            }
+            let d = self.inv_diag[j];
+            yj.iter_mut().zip(&acc).for_each(|(y, &a)| *y = a * d);
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use faer::sparse::{SparseColMat, Triplet};
+    use faer::Mat;
+
+    /// A random sparse SPD matrix: a ring with random chords, diagonally dominant.
+    fn spd(n: usize) -> SparseColMat<usize, f64> {
+        let mut t = Vec::new();
+        let mut diag = vec![1.0f64; n];
+        let add = |i: usize, j: usize, v: f64, t: &mut Vec<Triplet<usize, usize, f64>>| {
+            t.push(Triplet::new(i, j, v));
+            t.push(Triplet::new(j, i, v));
+        };
+        for i in 0..n {
+            let j = (i + 1) % n;
+            let c = (i * 37 + 11) % n;
+            let v = -0.3 - 0.01 * (i % 7) as f64;
+            add(i, j, v, &mut t);
+            diag[i] -= v;
+            diag[j] -= v;
+            if c != i && c != j && (c + 1) % n != i {
+                add(i, c, -0.1, &mut t);
+                diag[i] += 0.1;
+                diag[c] += 0.1;
+            }
+        }
+        for (i, d) in diag.iter().enumerate() {
+            t.push(Triplet::new(i, i, *d));
+        }
+        SparseColMat::try_new_from_triplets(n, n, &t).unwrap()
+    }
+
+    #[test]
+    fn interleaved_solves_match_the_operator_for_every_block_width_and_power() {
+        let n = 300;
+        let k = spd(n);
+        let f = InterleavedLlt::new(k.as_ref()).unwrap();
+        assert!(f.nnz() >= n);
+        let weights: Vec<f64> = (0..n).map(|i| 0.5 + (i % 5) as f64 * 0.25).collect();
+        for &p in &[1usize, 3, 4, 8, 16, 17] {
+            for power in 1..=2 {
+                let x0 = Mat::<f64>::from_fn(n, p, |i, r| ((i * 13 + r * 7) % 29) as f64 - 14.0);
+                let mut x = x0.clone();
+                f.apply(x.as_mut(), &weights, power);
+                // Undo one step at a time: y = K x / D, `power` times, must give x0 back.
+                let mut y = x.clone();
+                for _ in 0..power {
+                    let mut ky = Mat::<f64>::zeros(n, p);
+                    faer::sparse::linalg::matmul::sparse_dense_matmul(
+                        ky.as_mut(),
+                        faer::Accum::Replace,
+                        k.as_ref(),
+                        y.as_ref(),
+                        1.0,
+                        Par::Seq,
+                    );
+                    y = Mat::from_fn(n, p, |i, r| ky[(i, r)] / weights[i]);
+                }
+                let err = (0..p)
+                    .flat_map(|r| (0..n).map(move |i| (i, r)))
+                    .map(|(i, r)| (y[(i, r)] - x0[(i, r)]).abs())
+                    .fold(0.0f64, f64::max);
+                assert!(err < 1e-10, "p = {p}, power = {power}: error {err}");
+            }
+        }
+    }
+
+    #[test]
+    fn an_indefinite_matrix_is_an_error_not_a_panic() {
+        let t = [
+            Triplet::new(0usize, 0usize, 1.0f64),
+            Triplet::new(1, 1, -1.0),
+            Triplet::new(0, 1, 0.5),
+            Triplet::new(1, 0, 0.5),
+        ];
+        let k = SparseColMat::try_new_from_triplets(2, 2, &t).unwrap();
+        assert!(InterleavedLlt::new(k.as_ref()).is_err());
+    }
+}
