@@ -657,21 +657,58 @@ const NN_ROW_CHUNK: usize = 512;
 
 /// The basis workspace: `V` with room for `cap` columns of length `n`, and its transpose `vt`
 /// (see [`gemm_nn_sub`]; the copy costs `n x cap` doubles and a transpose per new block).
+/// The buffers come from [`crate::scratch`] and go back there on drop: a column is always
+/// written by [`Basis::set_cols`] before it is read, so they are not cleared.
 struct Basis<'a> {
-    v: Mat<f64>,
-    vt: Mat<f64>,
+    v_buf: Vec<f64>,
+    vt_buf: Vec<f64>,
+    n: usize,
+    cap: usize,
     mass: &'a [f64],
 }
 
-impl Basis<'_> {
+impl Drop for Basis<'_> {
+    fn drop(&mut self) {
+        crate::scratch::put(std::mem::take(&mut self.v_buf));
+        crate::scratch::put(std::mem::take(&mut self.vt_buf));
+    }
+}
+
+impl<'a> Basis<'a> {
+    /// Room for `cap` columns of length `mass.len()`.
+    fn new(mass: &'a [f64], cap: usize) -> Self {
+        let n = mass.len();
+        Basis {
+            v_buf: crate::scratch::take(n * cap),
+            vt_buf: crate::scratch::take(n * cap),
+            n,
+            cap,
+            mass,
+        }
+    }
+
+    /// `V` (n x cap).
+    fn v(&self) -> MatRef<'_, f64> {
+        MatRef::from_column_major_slice(&self.v_buf, self.n, self.cap)
+    }
+
+    /// `V^T` (cap x n).
+    fn vt(&self) -> MatRef<'_, f64> {
+        MatRef::from_column_major_slice(&self.vt_buf, self.cap, self.n)
+    }
+
+    /// Column `q` of `V`.
+    fn col(&self, q: usize) -> &[f64] {
+        &self.v_buf[q * self.n..(q + 1) * self.n]
+    }
+
     /// Writes `src` into columns `start..start + src.ncols()` of `V` (and rows of `vt`).
     fn set_cols(&mut self, start: usize, src: MatRef<'_, f64>) {
-        self.v
-            .as_mut()
+        let (n, cap) = (self.n, self.cap);
+        MatMut::from_column_major_slice_mut(&mut self.v_buf, n, cap)
             .subcols_mut(start, src.ncols())
             .copy_from(src);
-        self.vt
-            .as_mut()
+        MatMut::from_column_major_slice_mut(&mut self.vt_buf, cap, n)
             .subrows_mut(start, src.ncols())
             .copy_from(src.transpose());
     }
@@ -720,8 +757,8 @@ impl Basis<'_> {
                 .collect()
         };
         let mut pass = |lo: usize, w: &mut MatMut<'_, f64>, coef: &mut Mat<f64>| {
-            let vw = self.v.as_ref().subcols(lo, j - lo);
-            let vtw = self.vt.as_ref().subrows(lo, j - lo);
+            let vw = self.v().subcols(lo, j - lo);
+            let vtw = self.vt().subrows(lo, j - lo);
             let mut cw = c.as_mut().subrows_mut(0, j - lo);
             weigh(w.as_ref(), &mut mw);
             gemm_tn(vw, mw.as_ref(), cw.rb_mut());
@@ -785,7 +822,7 @@ impl Basis<'_> {
                 // DGKS: heavy cancellation, so once more against everything, vector by vector.
                 DGKS_COUNT.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
                 for q in 0..j {
-                    let qv = self.v.col_as_slice(q);
+                    let qv = self.col(q);
                     let rr = mdot(m, qv, wc);
                     axpy(wc, rr, qv);
                     coef[(q, c)] += rr;
@@ -806,7 +843,7 @@ impl Basis<'_> {
                 }
                 for _ in 0..2 {
                     for q in 0..j {
-                        let qv = self.v.col_as_slice(q);
+                        let qv = self.col(q);
                         let rr = mdot(m, qv, wc);
                         axpy(wc, rr, qv);
                     }
@@ -878,11 +915,7 @@ fn lanczos(
         .max(m_max);
     let cap = m_ext + b;
     let mut m_limit = m_max;
-    let mut basis = Basis {
-        v: Mat::<f64>::zeros(n, cap),
-        vt: Mat::<f64>::zeros(cap, n),
-        mass,
-    };
+    let mut basis = Basis::new(mass, cap);
     let mut h = Mat::<f64>::zeros(cap, cap);
     let mut rng = ChaCha8Rng::seed_from_u64(opts.seed);
 
@@ -931,7 +964,7 @@ fn lanczos(
         // Expand the active block V[:, known..known+b].
         while known + b <= m_limit {
             // w = (K^-1 M)^power v for the active block.
-            w.copy_from(basis.v.as_ref().subcols(known, b));
+            w.copy_from(basis.v().subcols(known, b));
             let t0 = std::time::Instant::now();
             llt.apply(w.as_mut(), mass, operator_power(opts));
             t_solve += t0.elapsed().as_secs_f64();
@@ -1111,7 +1144,7 @@ fn ritz(
 
 /// The first `p` Ritz vectors `V Y[:, 0..p]`.
 fn ritz_vectors(basis: &Basis<'_>, y: &Mat<f64>, known: usize, p: usize) -> Mat<f64> {
-    let mut x = Mat::<f64>::zeros(basis.v.nrows(), p);
+    let mut x = Mat::<f64>::zeros(basis.n, p);
     ritz_vectors_into(basis, y, known, 0, x.as_mut());
     x
 }
@@ -1128,7 +1161,7 @@ fn ritz_vectors_into(
     matmul(
         dst,
         Accum::Replace,
-        basis.v.as_ref().subcols(0, known),
+        basis.v().subcols(0, known),
         y.as_ref().subcols(first, p),
         1.0,
         Par::rayon(0),
@@ -1198,7 +1231,7 @@ fn restart(
     }
     // The wanted k Ritz vectors first: when they have converged, the other `keep - k`
     // (about as many again) are never needed.
-    let mut xk = Mat::<f64>::zeros(basis.v.nrows(), keep);
+    let mut xk = Mat::<f64>::zeros(basis.n, keep);
     ritz_vectors_into(basis, &y, known, 0, xk.as_mut().subcols_mut(0, k));
     if theta[..k].iter().all(|&t| t > 0.0) {
         let lam = ritz_lambdas(&theta, k, sigma, operator_power(opts));
@@ -1231,7 +1264,7 @@ fn restart(
         1.0,
         Par::Seq,
     );
-    let resid = basis.v.as_ref().subcols(known, b).to_owned();
+    let resid = basis.v().subcols(known, b).to_owned();
     basis.set_cols(0, xk.as_ref());
     basis.set_cols(keep, resid.as_ref());
     h.fill(0.0);

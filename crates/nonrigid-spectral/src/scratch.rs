@@ -1,7 +1,9 @@
 //! Per-thread reusable `f64` buffers for the eigensolver's per-block temporaries.
 //!
-//! A block temporary of a 10K-vertex mesh is about 1.3 MB, above glibc's mmap threshold, so
-//! allocating it per Lanczos step cost page faults and zeroing: about 7% of a solve (perf).
+//! A block temporary of a 10K-vertex mesh is about 1.3 MB and its Krylov basis (and the basis's
+//! transpose) 64 MB each, above glibc's mmap threshold, so allocating them per Lanczos step or per
+//! mesh cost page faults and zeroing: about 7% of a solve and of the track's feature-point stage
+//! (perf). Each worker thread keeps its buffers for its next mesh.
 
 use std::cell::RefCell;
 
@@ -12,7 +14,17 @@ thread_local! {
 /// A buffer of `len` values taken from this thread's pool (its contents are arbitrary finite
 /// values left by an earlier user, or zeros when it grew); hand it back with [`put`].
 pub(crate) fn take(len: usize) -> Vec<f64> {
-    let mut v = POOL.with(|p| p.borrow_mut().pop()).unwrap_or_default();
+    // The smallest kept buffer that is large enough, else the largest (grown).
+    let mut v = POOL
+        .with(|p| {
+            let mut p = p.borrow_mut();
+            let fit = (0..p.len())
+                .filter(|&i| p[i].capacity() >= len)
+                .min_by_key(|&i| p[i].capacity())
+                .or_else(|| (0..p.len()).max_by_key(|&i| p[i].capacity()));
+            fit.map(|i| p.swap_remove(i))
+        })
+        .unwrap_or_default();
     if v.len() >= len {
         v.truncate(len);
     } else {
@@ -21,12 +33,14 @@ pub(crate) fn take(len: usize) -> Vec<f64> {
     v
 }
 
-/// Returns a buffer from [`take`] to this thread's pool (at most four are kept).
+/// Returns a buffer from [`take`] to this thread's pool (the four largest are kept).
 pub(crate) fn put(v: Vec<f64>) {
     POOL.with(|p| {
         let mut p = p.borrow_mut();
-        if p.len() < 4 {
-            p.push(v);
+        p.push(v);
+        if p.len() > 4 {
+            let smallest = (0..p.len()).min_by_key(|&i| p[i].capacity()).unwrap();
+            p.swap_remove(smallest);
         }
     });
 }
@@ -45,5 +59,13 @@ mod tests {
         super::put(b);
         let c = super::take(20);
         assert_eq!(c.len(), 20);
+        // A large buffer is found again among smaller ones.
+        let big = super::take(1000);
+        let big_ptr = big.as_ptr();
+        super::put(c);
+        super::put(big);
+        super::put(super::take(3));
+        let again = super::take(900);
+        assert_eq!(again.as_ptr(), big_ptr);
     }
 }
