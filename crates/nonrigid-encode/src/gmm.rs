@@ -341,8 +341,11 @@ pub(crate) const BATCH_1D: usize = 8;
 /// `(sum_j e[j][l], max)`. Each value's arithmetic is [`dense_row_1d`]'s (same score and `exp`);
 /// only the posterior sum runs over the components in order instead of in eight partial sums.
 /// Across values every operation is a whole register, and no component needs sorting, packing
-/// or a scatter back (the sorted, pruned kernel this replaced cost about 250 ns per value and
-/// 38-component layer; this costs about a sixth, see the FVF module doc).
+/// or a scatter back; a component below the margin at all eight values skips its `exp`. Against
+/// the component-vectorised kernels it replaced (a sorted, pruned one for Fisher vectors, the
+/// dense row for EM), FVF's Fisher stage on 60 meshes of 10K vertices went from 16.3 s to 8.0 s
+/// and its dictionary fits from 29.6 s to 16.5 s (2 threads, back to back). Sorting each layer's
+/// values first (so that a batch holds near-equal values) did not pay for the sort.
 #[inline(always)]
 pub(crate) fn batch_rows_1d(
     dn: &Dense1,

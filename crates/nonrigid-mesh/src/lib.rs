@@ -20,6 +20,7 @@ pub mod normalize;
 pub mod primitives;
 pub mod repair;
 pub mod sample;
+pub mod simd;
 pub mod topology;
 pub mod trimesh;
 

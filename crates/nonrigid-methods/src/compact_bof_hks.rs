@@ -104,6 +104,7 @@ pub fn one_rings(mesh: &TriMesh) -> Vec<Vec<u32>> {
 }
 
 /// The vertices within `ring` edges of `v`, without `v` (sorted).
+#[inline]
 pub fn k_ring(adj: &[Vec<u32>], v: usize, ring: usize) -> Vec<u32> {
     let mut seen = vec![v as u32];
     let mut frontier = vec![v as u32];
@@ -126,6 +127,20 @@ pub fn k_ring(adj: &[Vec<u32>], v: usize, ring: usize) -> Vec<u32> {
 
 /// Feature points of an `n x m` row-major HKS (see the module doc for the rule).
 pub fn feature_points(
+    mesh: &TriMesh,
+    hks: &[f64],
+    m: usize,
+    p: &CompactParams,
+) -> Vec<FeaturePoint> {
+    // Comparison loops after faer's AVX-512 kernels (see `nonrigid_mesh::simd`).
+    nonrigid_mesh::simd::with_avx2(
+        #[inline(always)]
+        || feature_points_impl(mesh, hks, m, p),
+    )
+}
+
+#[inline(always)]
+fn feature_points_impl(
     mesh: &TriMesh,
     hks: &[f64],
     m: usize,

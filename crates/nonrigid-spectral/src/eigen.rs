@@ -6,8 +6,11 @@
 //! Shift-invert (Ericsson and Ruhe 1980): with `sigma < 0`, `K = L - sigma M` is symmetric positive
 //! definite, and the operator `A = K^-1 M` is self-adjoint in the `M` inner product with eigenvalues
 //! `theta = 1 / (lambda - sigma)`, so the smallest `lambda` are the largest, best separated `theta`.
-//! `K` is factored once by faer's sparse Cholesky (supernodal, AMD fill-reducing ordering) and each
-//! Lanczos step solves for a whole block of right-hand sides.
+//! `K` is factored once by faer's sparse Cholesky (simplicial, AMD fill-reducing ordering) and each
+//! Lanczos step solves for a whole block of right-hand sides at once with the hand-written
+//! interleaved triangular solves of [`crate::interleaved_llt`] (one sweep of the factor per block;
+//! faer's solve swept it once per four columns and was about 30% of a 10K solve, against about
+//! 12% now).
 //!
 //! The Krylov basis is built by block Lanczos (Golub and Underwood 1977) with full
 //! reorthogonalisation: the new block is first projected on the three-term window (previous and
@@ -67,7 +70,8 @@
 //! Tuning (measured with `examples/bench_eigen.rs` on irregular unit-area tori, 2 shared cores):
 //! block size 16 with a basis of `5k/2 + 16` beat block 8/24 and bases `2k` (more restarts) and
 //! `3k` (quadratic orthogonalisation cost). Solving the right-hand-side block in two column
-//! halves with sequential kernels was about 3x faster than faer's parallel solve on 8-16 columns,
+//! halves with sequential kernels was about 3x faster than faer's parallel solve on 8-16 columns
+//! (now the interleaved solves, one column chunk per thread),
 //! and the tall-skinny products are split by rows for the same reason. Only block Lanczos was
 //! implemented; LOBPCG was not tried, and spectrum slicing looked unpromising: on a 10K mesh the
 //! lowest 100 pairs alone took 0.8 s against 1.9 s for all 300 (before the squared operator),
@@ -407,6 +411,19 @@ fn norm1(lb: &LaplaceBeltrami) -> f64 {
 
 /// True relative residuals of the columns of `x` (n x k) with eigenvalues `lambda`.
 fn true_residuals(lb: &LaplaceBeltrami, x: MatRef<'_, f64>, lambda: &[f64], l1: f64) -> Vec<f64> {
+    nonrigid_mesh::simd::with_avx2(
+        #[inline(always)]
+        || true_residuals_impl(lb, x, lambda, l1),
+    )
+}
+
+#[inline(always)]
+fn true_residuals_impl(
+    lb: &LaplaceBeltrami,
+    x: MatRef<'_, f64>,
+    lambda: &[f64],
+    l1: f64,
+) -> Vec<f64> {
     let n = lb.n();
     let mut lx = Mat::<f64>::zeros(n, x.ncols());
     sparse_dense_matmul(
@@ -638,17 +655,30 @@ fn gemm_nn_sub(vt: MatRef<'_, f64>, c: MatRef<'_, f64>, w: MatMut<'_, f64>) {
     };
     chunks.into_par_iter().for_each(|(start, mut wc)| {
         let len = wc.nrows();
-        let mut wt = Mat::<f64>::zeros(b, len);
-        wt.copy_from(wc.as_ref().transpose());
+        // `p^T = c^T V_chunk^T` into a reused buffer, then `w_chunk -= p` in one pass (the
+        // same bits as accumulating into a transposed copy of `w_chunk`, without the two copies).
+        let mut buf = crate::scratch::take(b * len);
+        let mut pt = MatMut::from_column_major_slice_mut(&mut buf, b, len);
         matmul(
-            wt.as_mut(),
-            Accum::Add,
+            pt.rb_mut(),
+            Accum::Replace,
             c.transpose(),
             vt.subcols(start, len),
-            -1.0,
+            1.0,
             Par::Seq,
         );
-        wc.copy_from(wt.transpose());
+        for r in 0..b {
+            let col = wc
+                .rb_mut()
+                .col_mut(r)
+                .try_as_col_major_mut()
+                .unwrap()
+                .as_slice_mut();
+            for (i, x) in col.iter_mut().enumerate() {
+                *x -= buf[i * b + r];
+            }
+        }
+        crate::scratch::put(buf);
     });
 }
 
@@ -723,6 +753,15 @@ impl<'a> Basis<'a> {
     /// (the DGKS test of ARPACK), i.e. when `w` still leaned on old vectors. This reads `V` about
     /// twice per block instead of four times for two unconditional passes.
     fn project_block(&self, lo: usize, j: usize, w: MatMut<'_, f64>) -> Mat<f64> {
+        // Its loops run after faer's AVX-512 kernels (see `nonrigid_mesh::simd`).
+        nonrigid_mesh::simd::with_avx2(
+            #[inline(always)]
+            || self.project_block_impl(lo, j, w),
+        )
+    }
+
+    #[inline(always)]
+    fn project_block_impl(&self, lo: usize, j: usize, w: MatMut<'_, f64>) -> Mat<f64> {
         let b = w.ncols();
         let n = w.nrows();
         let mut w = w;
@@ -789,6 +828,22 @@ impl<'a> Basis<'a> {
     /// `coef`) in place; returns the triangular factor `R` (b x b). Columns that lose more than
     /// three digits get one more projection; vanished columns become random vectors.
     fn orthonormalize_block(
+        &self,
+        j: usize,
+        w: &mut Mat<f64>,
+        coef: &mut Mat<f64>,
+        orig: &[f64],
+        rng: &mut ChaCha8Rng,
+    ) -> Mat<f64> {
+        // Vector loops right after faer's AVX-512 kernels (see `nonrigid_mesh::simd`).
+        nonrigid_mesh::simd::with_avx2(
+            #[inline(always)]
+            || self.orthonormalize_block_impl(j, w, coef, orig, rng),
+        )
+    }
+
+    #[inline(always)]
+    fn orthonormalize_block_impl(
         &self,
         j: usize,
         w: &mut Mat<f64>,
@@ -1222,7 +1277,9 @@ fn restart(
     opts: &EigenOptions,
     may_extend: bool,
 ) -> Result<(Outcome, usize), SpectralError> {
+    let t0 = std::time::Instant::now();
     let (theta, y, est, _) = ritz(basis, h, known, b, k, sigma, lb, l1, None);
+    let t_rr = t0.elapsed().as_secs_f64();
     let conv = est.iter().filter(|&&e| e <= opts.tol).count();
     if theta.len() < known {
         return Err(SpectralError::DenseEigen(
@@ -1232,10 +1289,19 @@ fn restart(
     // The wanted k Ritz vectors first: when they have converged, the other `keep - k`
     // (about as many again) are never needed.
     let mut xk = Mat::<f64>::zeros(basis.n, keep);
+    let t0 = std::time::Instant::now();
     ritz_vectors_into(basis, &y, known, 0, xk.as_mut().subcols_mut(0, k));
+    let t_x = t0.elapsed().as_secs_f64();
     if theta[..k].iter().all(|&t| t > 0.0) {
         let lam = ritz_lambdas(&theta, k, sigma, operator_power(opts));
+        let t0 = std::time::Instant::now();
         let res = true_residuals(lb, xk.as_ref().subcols(0, k), &lam, l1);
+        if std::env::var_os("NONRIGID_EIGEN_TRACE").is_some() {
+            eprintln!(
+                "eigen: restart: Rayleigh-Ritz {t_rr:.3} s, Ritz vectors {t_x:.3} s, residuals {:.3} s",
+                t0.elapsed().as_secs_f64()
+            );
+        }
         if res.iter().all(|&r| r <= opts.tol) {
             xk.truncate(xk.nrows(), k);
             return Ok((
