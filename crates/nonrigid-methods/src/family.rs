@@ -136,17 +136,83 @@ impl<'a> Context<'a> {
         F: Fn(usize, &TriMesh, &str) -> Result<T, MethodError> + Sync,
     {
         self.progress.start_stage(stage, shapes.len());
-        let out = (0..shapes.len())
-            .into_par_iter()
-            .map(|i| {
-                let r = f(i, &shapes.meshes[i], &shapes.hashes[i]);
-                self.progress.tick();
-                r
-            })
-            .collect();
+        let out = one_shape_per_thread(shapes.len(), |i| {
+            let r = f(i, &shapes.meshes[i], &shapes.hashes[i]);
+            self.progress.tick();
+            r
+        });
         self.progress.finish_stage();
         out
     }
+}
+
+/// `f` over `0..n` on as many workers as the current rayon pool has threads, each shape whole
+/// on one worker whose own rayon calls run sequentially (a one-thread pool per worker), results
+/// in index order, stopping at the first error.
+///
+/// With as many shapes in flight as cores, splitting one shape's products and solves across
+/// threads only adds scheduling and lets a worker pick up pieces of another shape (cold caches):
+/// the eigensolver took about 8% more CPU split over two threads than on one. A one-thread
+/// pool also makes each shape's sums independent of the thread count. Fewer shapes than
+/// threads keep the nested parallelism.
+pub fn one_shape_per_thread<T, F>(n: usize, f: F) -> Result<Vec<T>, MethodError>
+where
+    T: Send,
+    F: Fn(usize) -> Result<T, MethodError> + Sync,
+{
+    use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+    let threads = rayon::current_num_threads();
+    if threads <= 1 || n < threads {
+        return (0..n).into_par_iter().map(&f).collect();
+    }
+    let next = AtomicUsize::new(0);
+    let failed = AtomicBool::new(false);
+    let parts: Vec<Vec<(usize, Result<T, MethodError>)>> = std::thread::scope(|scope| {
+        let workers: Vec<_> = (0..threads)
+            .map(|_| {
+                scope.spawn(|| {
+                    let pool = rayon::ThreadPoolBuilder::new().num_threads(1).build();
+                    let mut done = Vec::new();
+                    loop {
+                        let i = next.fetch_add(1, Ordering::Relaxed);
+                        if i >= n || failed.load(Ordering::Relaxed) {
+                            break;
+                        }
+                        let r = match &pool {
+                            Ok(pool) => pool.install(|| f(i)),
+                            Err(_) => f(i),
+                        };
+                        if r.is_err() {
+                            failed.store(true, Ordering::Relaxed);
+                        }
+                        done.push((i, r));
+                    }
+                    done
+                })
+            })
+            .collect();
+        workers
+            .into_iter()
+            .map(|w| w.join().unwrap_or_else(|e| std::panic::resume_unwind(e)))
+            .collect()
+    });
+    let mut slots: Vec<Option<Result<T, MethodError>>> = (0..n).map(|_| None).collect();
+    for (i, r) in parts.into_iter().flatten() {
+        slots[i] = Some(r);
+    }
+    // The first error in index order among the shapes that ran.
+    let mut out = Vec::with_capacity(n);
+    for slot in slots {
+        match slot {
+            Some(Ok(v)) => out.push(v),
+            Some(Err(e)) => return Err(e),
+            None => {}
+        }
+    }
+    if out.len() < n {
+        return Err(MethodError::Failed("a shape was not processed".into()));
+    }
+    Ok(out)
 }
 
 /// A dissimilarity between two descriptors of the same run.
@@ -202,4 +268,60 @@ pub trait Family: Send + Sync {
         wanted: &[&str],
         ctx: &Context,
     ) -> Result<Vec<RunResult>, MethodError>;
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn in_pool<R: Send>(threads: usize, f: impl FnOnce() -> R + Send) -> R {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap()
+            .install(f)
+    }
+
+    #[test]
+    fn shapes_come_back_in_order_with_sequential_inner_work() {
+        for threads in [1, 2, 3] {
+            let out = in_pool(threads, || {
+                one_shape_per_thread(25, |i| {
+                    // Inside a shape, nested rayon work sees one thread (when shapes run in
+                    // parallel) and still gives the right answer.
+                    let inner = rayon::current_num_threads();
+                    let s: usize = (0..=i).into_par_iter().sum();
+                    Ok((i, s, inner))
+                })
+            })
+            .unwrap();
+            assert_eq!(out.len(), 25);
+            for (k, &(i, s, inner)) in out.iter().enumerate() {
+                assert_eq!((i, s), (k, k * (k + 1) / 2));
+                if threads > 1 {
+                    assert_eq!(inner, 1);
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn the_first_error_in_index_order_is_returned() {
+        let r: Result<Vec<usize>, _> = in_pool(2, || {
+            one_shape_per_thread(40, |i| {
+                if i == 7 || i == 30 {
+                    Err(MethodError::Failed(format!("shape {i}")))
+                } else {
+                    Ok(i)
+                }
+            })
+        });
+        match r {
+            Err(MethodError::Failed(m)) => assert!(m == "shape 7" || m == "shape 30", "{m}"),
+            other => panic!("expected an error, got {other:?}"),
+        }
+        // Fewer shapes than threads: the nested-parallel path, same contract.
+        let r = in_pool(4, || one_shape_per_thread(3, |i| Ok(i * 2))).unwrap();
+        assert_eq!(r, vec![0, 2, 4]);
+    }
 }
