@@ -18,7 +18,7 @@ impl Features {
         if dim == 0 {
             return Err(crate::error::invalid("dim", "must be positive"));
         }
-        if data.len() % dim != 0 {
+        if !data.len().is_multiple_of(dim) {
             return Err(crate::error::invalid(
                 "data",
                 format!("length {} is not a multiple of dim {dim}", data.len()),

@@ -228,7 +228,7 @@ fn parse_text(bytes: &[u8], path: &Path) -> Result<DistMatrix> {
 }
 
 fn parse_psb(bytes: &[u8], path: &Path) -> Result<DistMatrix> {
-    if bytes.len() % 4 != 0 {
+    if !bytes.len().is_multiple_of(4) {
         return Err(merr(
             path,
             format!(

@@ -282,7 +282,9 @@ fn psb_and_shrec_row_orders_agree_after_permuting() {
         .map(|nm| id.names.iter().position(|x| x == nm).unwrap())
         .collect();
     // Distinct entries (ties would break by row index, which differs between the orders).
-    let g = |a: usize, b: usize| (a * 12 + b) as f64 * if (a + b) % 2 == 0 { 1.0 } else { -1.0 };
+    let g = |a: usize, b: usize| {
+        (a * 12 + b) as f64 * if (a + b).is_multiple_of(2) { 1.0 } else { -1.0 }
+    };
     let m_id = DistMatrix::from_fn(12, |i, j| g(ids[i], ids[j]));
     let m_cla = m_id.permuted(&pos);
     let a = evaluate(&m_id, &id.class_of, &id.class_names);

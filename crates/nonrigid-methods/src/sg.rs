@@ -177,7 +177,7 @@ pub fn slab_ranges(n: usize, r: usize) -> Vec<Range<usize>> {
 
 /// Weight of sorted position `pos` in a slab of a level with `r` slabs over `n` positions.
 fn position_weight(n: usize, r: usize, pos: usize) -> f64 {
-    if n % 2 == 1 && r % 2 == 0 && pos == n / 2 {
+    if n % 2 == 1 && r.is_multiple_of(2) && pos == n / 2 {
         0.5
     } else {
         1.0
