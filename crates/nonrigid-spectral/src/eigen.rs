@@ -84,7 +84,12 @@
 //! (bases 720, 800 and 850 were slower at 10K; 720 needed a restart). A looser
 //! tolerance barely helps: at 1e-5 instead of 1e-8, 266 instead of 230 of 300 pairs had
 //! converged when the first basis was full, because the slow pairs are the poorly separated
-//! top of the wanted set.
+//! top of the wanted set. With the interleaved solves, blocks 12, 20, 24 (basis 792 and 816)
+//! and 32 (800 and 832) were re-tried on a 10K mesh and were slower (1.7-3.0 s against 1.25 s).
+//! Delaying every other block's full pass to do it with the next block's, as one product of
+//! twice the width, was tried and dropped: once Ritz vectors converge, one step without the full
+//! pass loses orthogonality along them (corrections of 1e-9), and the first basis no longer
+//! reached 1e-8; delaying only before convergence saved nothing measurable.
 
 use crate::interleaved_llt::InterleavedLlt;
 use crate::{LaplaceBeltrami, SpectralError};

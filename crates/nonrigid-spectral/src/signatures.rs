@@ -176,23 +176,13 @@ pub fn sihks(pairs: &EigenPairs, params: &SihksParams) -> Result<Vec<f64>, Spect
 /// SI-HKS from an HKS already computed on the log-spaced grid (`n x m` row-major), for callers
 /// that need both signatures: `frequencies` must be in `1..m` ([`sihks`] checks it).
 pub fn sihks_from_hks(h: &[f64], m: usize, frequencies: usize) -> Vec<f64> {
-    #[cfg(target_arch = "x86_64")]
-    if std::arch::is_x86_feature_detected!("avx2") {
-        // SAFETY: the CPU supports AVX2, checked just above.
-        return unsafe { sihks_from_hks_avx2(h, m, frequencies) };
-    }
-    sihks_from_hks_impl(h, m, frequencies)
-}
-
-/// [`sihks_from_hks_impl`] compiled with VEX-encoded instructions. After faer's AVX-512 kernels
-/// (the HKS product) the upper halves of the vector registers are left dirty, and each legacy
-/// SSE instruction of the default x86-64 build then pays a state penalty: `ln` took about
-/// 270 ns instead of 8 ns per call, and SI-HKS 0.27 s instead of 0.016 s on a 10K-vertex mesh.
-/// Same arithmetic (no contraction to FMA), same bits.
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-unsafe fn sihks_from_hks_avx2(h: &[f64], m: usize, frequencies: usize) -> Vec<f64> {
-    sihks_from_hks_impl(h, m, frequencies)
+    // After faer's AVX-512 kernels (the HKS product) each legacy-SSE instruction of the default
+    // build pays a dirty-upper-state penalty: `ln` took about 270 ns instead of 8 ns per call,
+    // and SI-HKS 0.27 s instead of 0.016 s on a 10K-vertex mesh (see `nonrigid_mesh::simd`).
+    nonrigid_mesh::simd::with_avx2(
+        #[inline(always)]
+        || sihks_from_hks_impl(h, m, frequencies),
+    )
 }
 
 #[inline(always)]
