@@ -897,7 +897,8 @@ impl Gmm {
                     #[inline(always)]
                     || {
                         let mut e = vec![[0.0f64; B]; k];
-                        let mut acc = vec![[0.0f64; B]; 3 * k];
+                        // Per component: the lanes of s0, s1 and s2.
+                        let mut acc = vec![[[0.0f64; B]; 3]; k];
                         let mut ll = 0.0;
                         for vs in xs.chunks(B) {
                             let (xv, live) = batch_of(vs);
@@ -915,18 +916,21 @@ impl Gmm {
                                 if *ej == [0.0; B] {
                                     continue;
                                 }
-                                let (s0, rest) = acc[3 * j..3 * j + 3].split_at_mut(1);
-                                let (s1, s2) = rest.split_at_mut(1);
+                                let [s0, s1, s2] = &mut acc[j];
                                 for l in 0..B {
                                     let g = ej[l] * inv[l];
                                     let gx = g * xc[l];
-                                    s0[0][l] += g;
-                                    s1[0][l] += gx;
-                                    s2[0][l] += gx * xc[l];
+                                    s0[l] += g;
+                                    s1[l] += gx;
+                                    s2[l] += gx * xc[l];
                                 }
                             }
                         }
-                        let acc = acc.iter().map(|a| a.iter().sum::<f64>()).collect();
+                        let acc = acc
+                            .iter()
+                            .flatten()
+                            .map(|lanes| lanes.iter().sum::<f64>())
+                            .collect();
                         (ll, acc)
                     },
                 )

@@ -120,40 +120,5 @@ pub(crate) fn indices_at_most(s: &[f32], thr: f32, out: &mut Vec<u32>) {
     }
 }
 
-/// Run `f` (an `#[inline(always)]` closure) inside a function compiled with AVX2 when the CPU has
-/// it. The workspace builds for baseline x86-64 (SSE2), which halves the width of the hand-written
-/// scans; Rust never contracts `a * b + c` into an FMA, so both paths give identical bits.
-#[inline(always)]
-pub(crate) fn with_avx2<R>(f: impl FnOnce() -> R) -> R {
-    #[cfg(target_arch = "x86_64")]
-    {
-        if std::is_x86_feature_detected!("avx2") {
-            #[target_feature(enable = "avx2")]
-            unsafe fn run<R>(f: impl FnOnce() -> R) -> R {
-                f()
-            }
-            // SAFETY: the CPU supports AVX2 (checked just above).
-            return unsafe { run(f) };
-        }
-    }
-    f()
-}
-
-/// [`with_avx2`], preferring AVX-512F when the CPU has it: for the value-batched 1-D E-step,
-/// whose eight-lane f64 arrays are one AVX-512 register. Same bits on every path (no FMA
-/// contraction).
-#[inline(always)]
-pub(crate) fn with_wide_simd<R>(f: impl FnOnce() -> R) -> R {
-    #[cfg(target_arch = "x86_64")]
-    {
-        if std::is_x86_feature_detected!("avx512f") {
-            #[target_feature(enable = "avx512f")]
-            unsafe fn run<R>(f: impl FnOnce() -> R) -> R {
-                f()
-            }
-            // SAFETY: the CPU supports AVX-512F (checked just above).
-            return unsafe { run(f) };
-        }
-    }
-    with_avx2(f)
-}
+// The run-time AVX2 / AVX-512 contexts live in the lowest crate, shared with the spectral core.
+pub(crate) use nonrigid_mesh::simd::{with_avx2, with_wide_simd};

@@ -96,8 +96,11 @@ use crate::{LaplaceBeltrami, SpectralError};
 use faer::dyn_stack::{MemBuffer, MemStack};
 use faer::linalg::matmul::matmul;
 use faer::reborrow::{Reborrow, ReborrowMut};
-use faer::sparse::linalg::cholesky::{factorize_symbolic_cholesky, SymbolicCholesky};
+use faer::sparse::linalg::cholesky::{
+    factorize_symbolic_cholesky, CholeskySymbolicParams, SymbolicCholesky,
+};
 use faer::sparse::linalg::matmul::sparse_dense_matmul;
+use faer::sparse::linalg::SupernodalThreshold;
 use faer::{Accum, Mat, MatMut, MatRef, Par, Side};
 use nonrigid_mesh::cache::DiskCache;
 use nonrigid_mesh::TriMesh;
@@ -557,26 +560,38 @@ fn mdot(m: &[f64], a: &[f64], b: &[f64]) -> f64 {
     s
 }
 
+/// `M`-norms of the columns of `w`.
+fn m_norms(mass: &[f64], w: MatRef<'_, f64>) -> Vec<f64> {
+    (0..w.ncols())
+        .map(|c| {
+            let x = w.col(c).try_as_col_major().unwrap().as_slice();
+            mdot(mass, x, x).sqrt()
+        })
+        .collect()
+}
+
 /// `a -= r * b`.
 #[inline]
 fn axpy(a: &mut [f64], r: f64, b: &[f64]) {
     a.iter_mut().zip(b).for_each(|(a, b)| *a -= r * b);
 }
 
-/// The symbolic and numeric sparse Cholesky (LLT, AMD ordering, supernodal or simplicial as
-/// faer chooses) of the symmetric positive definite `k`, shared by the eigensolver and the heat
+/// The symbolic and numeric sparse Cholesky (LLT, AMD ordering; supernodal or simplicial by
+/// `supernodal`, faer's threshold, whose default lets faer choose) of the symmetric positive
+/// definite `k`, shared by the eigensolver's interleaved solves (forced simplicial) and the heat
 /// geodesics; errors are faer's, as text.
 pub(crate) fn llt_factor(
     k: faer::sparse::SparseColMatRef<'_, usize, f64>,
     par: Par,
+    supernodal: SupernodalThreshold,
 ) -> Result<(SymbolicCholesky<usize>, Vec<f64>), String> {
-    let symbolic = factorize_symbolic_cholesky(
-        k.symbolic(),
-        Side::Lower,
-        Default::default(),
-        Default::default(),
-    )
-    .map_err(|e| format!("{e:?}"))?;
+    let params = CholeskySymbolicParams {
+        supernodal_flop_ratio_threshold: supernodal,
+        ..Default::default()
+    };
+    let symbolic =
+        factorize_symbolic_cholesky(k.symbolic(), Side::Lower, Default::default(), params)
+            .map_err(|e| format!("{e:?}"))?;
     let mut values = vec![0.0f64; symbolic.len_val()];
     let mut buf =
         MemBuffer::try_new(symbolic.factorize_numeric_llt_scratch::<f64>(par, Default::default()))
@@ -792,14 +807,6 @@ impl<'a> Basis<'a> {
                 }
             }
         };
-        let norms = |w: MatRef<'_, f64>| -> Vec<f64> {
-            (0..b)
-                .map(|col| {
-                    let x = w.col(col).try_as_col_major().unwrap().as_slice();
-                    mdot(mass, x, x).sqrt()
-                })
-                .collect()
-        };
         let mut pass = |lo: usize, w: &mut MatMut<'_, f64>, coef: &mut Mat<f64>| {
             let vw = self.v().subcols(lo, j - lo);
             let vtw = self.vt().subrows(lo, j - lo);
@@ -813,9 +820,9 @@ impl<'a> Basis<'a> {
         if lo > 0 {
             pass(lo, &mut w, &mut coef);
         }
-        let before = norms(w.as_ref());
+        let before = m_norms(mass, w.as_ref());
         pass(0, &mut w, &mut coef);
-        let after = norms(w.as_ref());
+        let after = m_norms(mass, w.as_ref());
         if lo == 0
             || before
                 .iter()
@@ -952,7 +959,7 @@ fn lanczos(
         }
     }
     let t_factor = std::time::Instant::now();
-    let llt = InterleavedLlt::new(kmat.as_ref())
+    let llt = InterleavedLlt::new(kmat.as_ref(), mass)
         .map_err(|reason| SpectralError::Factorization { sigma, reason })?;
     if std::env::var_os("NONRIGID_EIGEN_TRACE").is_some() {
         eprintln!(
@@ -983,9 +990,7 @@ fn lanczos(
     let mut w = Mat::<f64>::from_fn(n, b, |_, _| rng.random::<f64>() - 0.5);
     {
         let mut coef = Mat::<f64>::zeros(0, b);
-        let orig: Vec<f64> = (0..b)
-            .map(|c| mdot(mass, w.col_as_slice(c), w.col_as_slice(c)).sqrt())
-            .collect();
+        let orig = m_norms(mass, w.as_ref());
         basis.orthonormalize_block(0, &mut w, &mut coef, &orig, &mut rng);
         basis.set_cols(0, w.as_ref());
     }
@@ -1026,12 +1031,10 @@ fn lanczos(
             // w = (K^-1 M)^power v for the active block.
             w.copy_from(basis.v().subcols(known, b));
             let t0 = std::time::Instant::now();
-            llt.apply(w.as_mut(), mass, operator_power(opts));
+            llt.apply(w.as_mut(), operator_power(opts));
             t_solve += t0.elapsed().as_secs_f64();
             let t0 = std::time::Instant::now();
-            let orig: Vec<f64> = (0..b)
-                .map(|c| mdot(mass, w.col_as_slice(c), w.col_as_slice(c)).sqrt())
-                .collect();
+            let orig = m_norms(mass, w.as_ref());
             // The three-term window: the previous and the active block, or everything kept
             // when the active block is the residual block of a restart (arrowhead coupling).
             let lo = if known == kept { 0 } else { known - b };

@@ -62,7 +62,7 @@ impl Factor {
     fn new(k: SparseColMatRef<'_, usize, f64>, what: &str) -> Result<Self, SpectralError> {
         // faer picks simplicial for these meshes; forcing supernodal measured no faster.
         // Sequential: SNU calls this from a per-mesh parallel loop already.
-        let (symbolic, values) = crate::eigen::llt_factor(k, Par::Seq)
+        let (symbolic, values) = crate::eigen::llt_factor(k, Par::Seq, Default::default())
             .map_err(|e| SpectralError::InvalidMesh(format!("sparse Cholesky of {what}: {e}")))?;
         Ok(Factor { symbolic, values })
     }

@@ -8,19 +8,16 @@
 //! all `p` right-hand sides of a row with contiguous vector operations, and the mass weighting
 //! between the two solves of the squared operator happens in the permuted, interleaved order, so
 //! the block is gathered and scattered once per step. The kernels are compiled for AVX-512 or
-//! AVX2 when the CPU has them (chosen at run time; no FMA contraction, so the arithmetic is the
-//! plain multiply-then-subtract of the portable path).
+//! AVX2 when the CPU has them ([`nonrigid_mesh::simd::with_wide_simd`]; no FMA contraction, so
+//! the arithmetic is the plain multiply-then-subtract of the portable path).
 
-use faer::dyn_stack::{MemBuffer, MemStack};
 use faer::reborrow::{Reborrow, ReborrowMut};
-use faer::sparse::linalg::cholesky::{
-    factorize_symbolic_cholesky, CholeskySymbolicParams, SymbolicCholeskyRaw,
-};
+use faer::sparse::linalg::cholesky::SymbolicCholeskyRaw;
 use faer::sparse::linalg::SupernodalThreshold;
-use faer::{MatMut, Par, Side};
+use faer::{MatMut, Par};
 
 /// `L L^T = P K P^T` with the diagonal of `L` kept as reciprocals and the strictly lower part in
-/// compressed columns.
+/// compressed columns, for applying `K^-1 D` with a fixed diagonal `D` (the mass matrix).
 pub(crate) struct InterleavedLlt {
     n: usize,
     col_ptr: Vec<usize>,
@@ -29,40 +26,26 @@ pub(crate) struct InterleavedLlt {
     inv_diag: Vec<f64>,
     /// `perm[i]` is the original row of permuted row `i`.
     perm: Vec<u32>,
+    /// The diagonal of `D` in permuted order.
+    weights: Vec<f64>,
 }
 
 impl InterleavedLlt {
-    /// Factors the symmetric positive definite `k` (lower triangle read); errors are faer's, as
-    /// text.
-    pub(crate) fn new(k: faer::sparse::SparseColMatRef<'_, usize, f64>) -> Result<Self, String> {
+    /// Factors the symmetric positive definite `k` (lower triangle read), with `D = diag(weights)`;
+    /// errors are faer's, as text.
+    pub(crate) fn new(
+        k: faer::sparse::SparseColMatRef<'_, usize, f64>,
+        weights: &[f64],
+    ) -> Result<Self, String> {
         let n = k.nrows();
+        if weights.len() != n {
+            return Err(format!("{} weights for {n} rows", weights.len()));
+        }
         if n > u32::MAX as usize {
             return Err(format!("{n} rows exceed the 32-bit row index"));
         }
-        let params = CholeskySymbolicParams {
-            supernodal_flop_ratio_threshold: SupernodalThreshold::FORCE_SIMPLICIAL,
-            ..Default::default()
-        };
-        let symbolic =
-            factorize_symbolic_cholesky(k.symbolic(), Side::Lower, Default::default(), params)
-                .map_err(|e| format!("{e:?}"))?;
-        let mut values = vec![0.0f64; symbolic.len_val()];
-        let par = Par::Seq;
-        let mut buf = MemBuffer::try_new(
-            symbolic.factorize_numeric_llt_scratch::<f64>(par, Default::default()),
-        )
-        .map_err(|e| format!("{e:?}"))?;
-        symbolic
-            .factorize_numeric_llt::<f64>(
-                &mut values,
-                k,
-                Side::Lower,
-                Default::default(),
-                par,
-                MemStack::new(&mut buf),
-                Default::default(),
-            )
-            .map_err(|e| format!("{e:?}"))?;
+        let (symbolic, values) =
+            crate::eigen::llt_factor(k, Par::Seq, SupernodalThreshold::FORCE_SIMPLICIAL)?;
         let SymbolicCholeskyRaw::Simplicial(s) = symbolic.raw() else {
             return Err("faer returned a supernodal factor where simplicial was forced".into());
         };
@@ -90,10 +73,11 @@ impl InterleavedLlt {
             }
             col_ptr.push(row_idx.len());
         }
-        let perm = match symbolic.perm() {
+        let perm: Vec<u32> = match symbolic.perm() {
             Some(p) => p.arrays().0.iter().map(|&i| i as u32).collect(),
             None => (0..n as u32).collect(),
         };
+        let weights = perm.iter().map(|&o| weights[o as usize]).collect();
         Ok(InterleavedLlt {
             n,
             col_ptr,
@@ -101,6 +85,7 @@ impl InterleavedLlt {
             vals,
             inv_diag,
             perm,
+            weights,
         })
     }
 
@@ -109,12 +94,10 @@ impl InterleavedLlt {
         self.vals.len() + self.n
     }
 
-    /// `w <- (K^-1 D)^power w` with `D = diag(weights)`, column chunks in parallel (one chunk
-    /// per rayon thread).
-    pub(crate) fn apply(&self, w: MatMut<'_, f64>, weights: &[f64], power: usize) {
+    /// `w <- (K^-1 D)^power w`, column chunks in parallel (one chunk per rayon thread).
+    pub(crate) fn apply(&self, w: MatMut<'_, f64>, power: usize) {
         use rayon::prelude::*;
         assert_eq!(w.nrows(), self.n);
-        assert_eq!(weights.len(), self.n);
         let threads = rayon::current_num_threads().max(1);
         let per = w.ncols().div_ceil(threads).max(1);
         let mut parts = Vec::new();
@@ -125,14 +108,14 @@ impl InterleavedLlt {
             parts.push(a);
             rest = r;
         }
-        let permuted: Vec<f64> = self.perm.iter().map(|&o| weights[o as usize]).collect();
         parts
             .into_par_iter()
-            .for_each(|part| self.apply_part(part, &permuted, power));
+            .for_each(|part| self.apply_part(part, power));
     }
 
-    fn apply_part(&self, mut w: MatMut<'_, f64>, permuted: &[f64], power: usize) {
+    fn apply_part(&self, mut w: MatMut<'_, f64>, power: usize) {
         let (n, p) = (self.n, w.ncols());
+        let permuted = &self.weights;
         let mut y = crate::scratch::take(n * p);
         for r in 0..p {
             let col = w.rb().col(r).try_as_col_major().unwrap().as_slice();
@@ -164,30 +147,10 @@ impl InterleavedLlt {
 
     /// Solves `L L^T y = y` in place for `p` interleaved right-hand sides (permuted order).
     fn solve_interleaved(&self, y: &mut [f64], p: usize) {
-        #[cfg(target_arch = "x86_64")]
-        {
-            if std::is_x86_feature_detected!("avx512f") {
-                // SAFETY: the CPU supports AVX-512F (checked just above).
-                return unsafe { self.solve_avx512(y, p) };
-            }
-            if std::is_x86_feature_detected!("avx2") {
-                // SAFETY: the CPU supports AVX2 (checked just above).
-                return unsafe { self.solve_avx2(y, p) };
-            }
-        }
-        self.solve_dispatch(y, p)
-    }
-
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx512f")]
-    unsafe fn solve_avx512(&self, y: &mut [f64], p: usize) {
-        self.solve_dispatch(y, p)
-    }
-
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx2")]
-    unsafe fn solve_avx2(&self, y: &mut [f64], p: usize) {
-        self.solve_dispatch(y, p)
+        nonrigid_mesh::simd::with_wide_simd(
+            #[inline(always)]
+            || self.solve_dispatch(y, p),
+        )
     }
 
     #[inline(always)]
@@ -311,14 +274,14 @@ mod tests {
     fn interleaved_solves_match_the_operator_for_every_block_width_and_power() {
         let n = 300;
         let k = spd(n);
-        let f = InterleavedLlt::new(k.as_ref()).unwrap();
-        assert!(f.nnz() >= n);
         let weights: Vec<f64> = (0..n).map(|i| 0.5 + (i % 5) as f64 * 0.25).collect();
+        let f = InterleavedLlt::new(k.as_ref(), &weights).unwrap();
+        assert!(f.nnz() >= n);
         for &p in &[1usize, 3, 4, 8, 16, 17] {
             for power in 1..=2 {
                 let x0 = Mat::<f64>::from_fn(n, p, |i, r| ((i * 13 + r * 7) % 29) as f64 - 14.0);
                 let mut x = x0.clone();
-                f.apply(x.as_mut(), &weights, power);
+                f.apply(x.as_mut(), power);
                 // Undo one step at a time: y = K x / D, `power` times, must give x0 back.
                 let mut y = x.clone();
                 for _ in 0..power {
@@ -351,6 +314,6 @@ mod tests {
             Triplet::new(1, 0, 0.5),
         ];
         let k = SparseColMat::try_new_from_triplets(2, 2, &t).unwrap();
-        assert!(InterleavedLlt::new(k.as_ref()).is_err());
+        assert!(InterleavedLlt::new(k.as_ref(), &[1.0, 1.0]).is_err());
     }
 }
