@@ -307,6 +307,94 @@ impl KernelPca {
     }
 }
 
+/// A linear-kernel [`KernelPca`] folded into an explicit affine map `y = W x + b`, for
+/// out-of-sample projection without the training rows.
+///
+/// With `k(x, y) = x.y` the projection of [`KernelPca::transform`] is
+/// `y_m = sum_i a_mi (x.x_i - x.xbar - c_i + g)` (`c_i` the Gram column means, `g` their mean,
+/// `xbar` the training mean), which is `w_m.x + b_m` with `w_m = sum_i a_mi (x_i - xbar)` and
+/// `b_m = g sum_i a_mi - sum_i a_mi c_i`: the same values in exact arithmetic, in `q x d` numbers
+/// instead of the `n x d` training rows (13 MB instead of 312 MB for SV-LSF's 50 x 65,000 on
+/// 1,200 shapes).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct LinearProjection {
+    /// Input dimension `d`.
+    pub dim: usize,
+    /// `W`, row-major `q x d`.
+    pub weights: Vec<f64>,
+    /// `b`, `q` values.
+    pub offset: Vec<f64>,
+}
+
+impl LinearProjection {
+    /// Number of output components `q`.
+    pub fn n_components(&self) -> usize {
+        self.offset.len()
+    }
+
+    /// `W x + b` for one row, as f32.
+    pub fn transform_row(&self, x: &[f32]) -> Result<Vec<f32>> {
+        if x.len() != self.dim {
+            return Err(crate::error::invalid(
+                "projection input",
+                format!("{} values, the projection takes {}", x.len(), self.dim),
+            ));
+        }
+        if let Some(i) = x.iter().position(|v| !v.is_finite()) {
+            return Err(crate::error::invalid(
+                "projection input",
+                format!("value {i} is not finite"),
+            ));
+        }
+        Ok(self
+            .weights
+            .chunks_exact(self.dim.max(1))
+            .zip(&self.offset)
+            .map(|(w, b)| {
+                let s: f64 = w.iter().zip(x).map(|(w, &v)| w * v as f64).sum();
+                (s + b) as f32
+            })
+            .collect())
+    }
+}
+
+impl KernelPca {
+    /// The explicit affine map of a linear-kernel PCA ([`LinearProjection`]); an error for
+    /// other kernels, which have no finite-dimensional map.
+    pub fn linear_projection(&self) -> Result<LinearProjection> {
+        if self.kernel != Kernel::Linear {
+            return Err(crate::error::invalid(
+                "kernel",
+                "only a linear-kernel PCA folds into a linear projection",
+            ));
+        }
+        let (n, d, q) = (self.train.rows(), self.train.dim, self.n_components());
+        let mean = self.train.mean();
+        let mut weights = vec![0.0; q * d];
+        let mut offset = vec![0.0; q];
+        weights
+            .par_chunks_mut(d.max(1))
+            .zip(offset.par_iter_mut())
+            .enumerate()
+            .for_each(|(m, (w, b))| {
+                let a = &self.alphas[m * n..(m + 1) * n];
+                for (ai, row) in a.iter().zip(self.train.iter_rows()) {
+                    for ((wj, &xj), mj) in w.iter_mut().zip(row).zip(&mean) {
+                        *wj += ai * (xj as f64 - mj);
+                    }
+                }
+                let s: f64 = a.iter().sum();
+                let ac: f64 = a.iter().zip(&self.gram_col_means).map(|(a, c)| a * c).sum();
+                *b = self.gram_mean * s - ac;
+            });
+        Ok(LinearProjection {
+            dim: d,
+            weights,
+            offset,
+        })
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -365,6 +453,28 @@ mod tests {
         for m in 0..3 {
             assert!((kp.eigenvalues[m] - 59.0 * p.variances[m]).abs() < 1e-6 * kp.eigenvalues[m]);
         }
+    }
+
+    #[test]
+    fn folded_linear_projection_equals_kernel_projection() {
+        let x = data(50, 7, 5);
+        let kp = KernelPca::fit(&x, 4, Kernel::Linear).unwrap();
+        let lp = kp.linear_projection().unwrap();
+        assert_eq!((lp.dim, lp.n_components()), (7, 4));
+        let y = data(9, 7, 6);
+        for set in [&x, &y] {
+            let want = kp.transform(set).unwrap();
+            for i in 0..set.rows() {
+                let got = lp.transform_row(set.row(i)).unwrap();
+                for (a, b) in got.iter().zip(want.row(i)) {
+                    assert!((a - b).abs() <= 1e-5 * b.abs().max(1.0), "{a} vs {b}");
+                }
+            }
+        }
+        assert!(lp.transform_row(&[1.0; 3]).is_err());
+        assert!(lp.transform_row(&[f32::NAN; 7]).is_err());
+        let rbf = KernelPca::fit(&x, 2, Kernel::Rbf { gamma: 0.1 }).unwrap();
+        assert!(rbf.linear_projection().is_err());
     }
 
     #[test]

@@ -19,7 +19,10 @@
 //! elongated shapes; larger values go into the last bin so the histogram still sums to 1), and
 //! compared by L1. D2 is rigid-invariant only; it is here to show what the non-rigid methods gain.
 
-use crate::family::{Context, Family, MethodError, RunResult, ShapeSet};
+use crate::family::{
+    check_wanted, decode_state, Context, Description, Dissimilarity, Family, MethodError, Model,
+    ModelState, ShapeSet,
+};
 use crate::snu::range_histogram;
 use nonrigid_encode::distance::Distance;
 use nonrigid_mesh::trimesh::{norm, sub};
@@ -109,39 +112,42 @@ impl Family for D2 {
         )
     }
 
-    fn compute(
-        &self,
-        shapes: &ShapeSet,
-        wanted: &[&str],
-        ctx: &Context,
-    ) -> Result<Vec<RunResult>, MethodError> {
-        let p = self.params;
-        let descs = ctx.per_shape("D2 histograms", shapes, |i, mesh, hash| {
-            let key = format!(
-                "d2-v1;mesh={hash};samples={};bins={};range={};seed={}",
-                p.samples, p.bins, p.range_in_means, ctx.seed
-            );
-            ctx.cached("d2", &key, || d2_descriptor(mesh, &p, ctx.seed))
-                .map_err(|e| bad_mesh(i, e))
-        })?;
-        Ok(wanted
-            .iter()
-            .filter(|w| **w == "D2")
-            .map(|w| RunResult {
-                name: w.to_string(),
-                descriptors: descs.clone(),
-                dissimilarity: Arc::new(|a, b| Distance::L1.eval(a, b)),
-                notes: Vec::new(),
-            })
-            .collect())
+    fn fit(&self, _: &ShapeSet, wanted: &[&str], ctx: &Context) -> Result<Model, MethodError> {
+        check_wanted(self, wanted)?;
+        Ok(Model::stateless(self, wanted, ctx))
     }
-}
 
-/// Turns a per-mesh failure into one naming the mesh.
-fn bad_mesh(index: usize, e: MethodError) -> MethodError {
-    match e {
-        MethodError::Failed(reason) => MethodError::BadMesh { index, reason },
-        other => other,
+    fn describe_stage(&self) -> String {
+        "D2 histograms".into()
+    }
+
+    fn describe(
+        &self,
+        model: &Model,
+        mesh: &TriMesh,
+        hash: &str,
+        ctx: &Context,
+    ) -> Result<Description, MethodError> {
+        let p = self.params;
+        let key = format!(
+            "d2-v1;mesh={hash};samples={};bins={};range={};seed={}",
+            p.samples, p.bins, p.range_in_means, ctx.seed
+        );
+        let d = ctx.cached("d2", &key, || d2_descriptor(mesh, &p, ctx.seed))?;
+        Ok(vec![d; model.runs().len()].into())
+    }
+
+    fn dissimilarity(&self, model: &Model, run: &str) -> Result<Dissimilarity, MethodError> {
+        model.run_index(run)?;
+        Ok(Arc::new(|a, b| Distance::L1.eval(a, b)))
+    }
+
+    fn standard_distance(&self, _: &Model, _: &str) -> Option<Distance> {
+        Some(Distance::L1)
+    }
+
+    fn decode_state(&self, bytes: &[u8]) -> Result<Arc<dyn ModelState>, MethodError> {
+        decode_state::<()>(bytes)
     }
 }
 
@@ -232,50 +238,52 @@ impl Family for ShapeDna {
         )
     }
 
-    fn compute(
+    fn fit(&self, _: &ShapeSet, wanted: &[&str], ctx: &Context) -> Result<Model, MethodError> {
+        check_wanted(self, wanted)?;
+        Ok(Model::stateless(self, wanted, ctx))
+    }
+
+    fn describe_stage(&self) -> String {
+        "eigenvalues".into()
+    }
+
+    fn describe(
         &self,
-        shapes: &ShapeSet,
-        wanted: &[&str],
+        model: &Model,
+        mesh: &TriMesh,
+        hash: &str,
         ctx: &Context,
-    ) -> Result<Vec<RunResult>, MethodError> {
+    ) -> Result<Description, MethodError> {
         let p = &self.params;
-        let descs = ctx.per_shape("eigenvalues", shapes, |i, mesh, hash| {
-            let key = format!(
-                "shape-dna-v2;mesh={hash};count={};eigen={}",
-                p.count,
-                p.eigen.cache_key()
-            );
-            ctx.cached("shape_dna", &key, || {
-                shape_dna_descriptor(mesh, p, ctx.cache)
-            })
-            .map_err(|e| bad_mesh(i, e))
+        let key = format!(
+            "shape-dna-v2;mesh={hash};count={};eigen={}",
+            p.count,
+            p.eigen.cache_key()
+        );
+        let d = ctx.cached("shape_dna", &key, || {
+            shape_dna_descriptor(mesh, p, ctx.cache)
         })?;
-        let short: Vec<usize> = descs
-            .iter()
-            .enumerate()
-            .filter(|(_, d)| d.len() < self.params.count)
-            .map(|(i, _)| i)
-            .collect();
-        let mut notes = Vec::new();
-        if !short.is_empty() {
-            let min = descs.iter().map(Vec::len).min().unwrap_or(0);
-            notes.push(format!(
-                "{} mesh(es) have fewer than {} nonzero eigenpairs (fewest: {min}); their \
-                 descriptors are compared over the common length",
-                short.len(),
-                self.params.count
+        let mut warnings = Vec::new();
+        if d.len() < p.count {
+            warnings.push(format!(
+                "fewer than {} nonzero eigenpairs ({}); compared over the common length",
+                p.count,
+                d.len()
             ));
         }
-        Ok(wanted
-            .iter()
-            .filter(|w| **w == "ShapeDNA")
-            .map(|w| RunResult {
-                name: w.to_string(),
-                descriptors: descs.clone(),
-                dissimilarity: Arc::new(|a, b| Distance::L2.eval(a, b)),
-                notes: notes.clone(),
-            })
-            .collect())
+        Ok(Description {
+            descriptors: vec![d; model.runs().len()],
+            warnings,
+        })
+    }
+
+    fn dissimilarity(&self, model: &Model, run: &str) -> Result<Dissimilarity, MethodError> {
+        model.run_index(run)?;
+        Ok(Arc::new(|a, b| Distance::L2.eval(a, b)))
+    }
+
+    fn decode_state(&self, bytes: &[u8]) -> Result<Arc<dyn ModelState>, MethodError> {
+        decode_state::<()>(bytes)
     }
 }
 
@@ -354,7 +362,14 @@ mod tests {
             .compute(&shapes, &["ShapeDNA"], &ctx)
             .unwrap();
         assert_eq!(r.len(), 1);
-        assert_eq!(r[0].notes.len(), 1);
+        assert_eq!(
+            r[0].notes,
+            vec![
+                "2 mesh(es) (rows [0, 1]): fewer than 100 nonzero eigenpairs (41); compared over \
+                 the common length"
+                    .to_string()
+            ]
+        );
         let _ = std::fs::remove_dir_all(&dir);
     }
 

@@ -28,7 +28,10 @@
 //! Hand-written: the 2-ring neighbourhoods and the detector (a breadth-first search and a
 //! comparison; `nonrigid-mesh` has no vertex k-ring yet).
 
-use crate::family::{Context, Family, MethodError, RunResult, ShapeSet};
+use crate::family::{
+    check_wanted, decode_state, ordered_runs, Context, Description, Dissimilarity, Family,
+    MethodError, Model, ModelState, ShapeSet,
+};
 use crate::spectral_common::{shared_signatures, SIG_COUNT, SPECTRAL_K};
 use nonrigid_encode::bof::{hard, Norm};
 use nonrigid_encode::kmeans::{KMeans, KMeansParams};
@@ -282,29 +285,15 @@ impl Family for CompactBofHks {
         )
     }
 
-    fn compute(
-        &self,
-        shapes: &ShapeSet,
-        wanted: &[&str],
-        ctx: &Context,
-    ) -> Result<Vec<RunResult>, MethodError> {
+    fn fit(&self, shapes: &ShapeSet, wanted: &[&str], ctx: &Context) -> Result<Model, MethodError> {
+        check_wanted(self, wanted)?;
         let p = &self.params;
-        let dims: Vec<usize> = wanted
-            .iter()
-            .map(|w| {
-                RUNS.iter()
-                    .position(|r| r == w)
-                    .map(|i| DIMS[i])
-                    .ok_or_else(|| {
-                        MethodError::Failed(format!("family compact_bof_hks does not make run {w}"))
-                    })
-            })
-            .collect::<Result<_, _>>()?;
+        let dims = run_dims(&ordered_runs(self, wanted));
         let m = SIG_COUNT;
         let idx: Vec<Vec<usize>> = dims.iter().map(|&d| compact_indices(d, m)).collect();
-        // Pass 1: feature points (cached) and their compact descriptors.
+        // Feature points (cached) and their compact descriptors.
         let fp_descs = ctx.per_shape("CompactBoFHKS feature points", shapes, |i, mesh, hash| {
-            let s = shared_signatures(ctx, i, mesh, hash, p.k)?;
+            let s = shared_signatures(ctx, mesh, hash, p.k).map_err(|e| e.at(i))?;
             let h = to_f64(&s.hks);
             let key = format!(
                 "compact-bof-fp-v1;mesh={hash};k={};m={m};ring={};min={}",
@@ -324,7 +313,7 @@ impl Family for CompactBofHks {
                 .collect::<Vec<_>>())
         })?;
         let mut notes = Vec::new();
-        let mut books = Vec::new();
+        let mut codebooks = Vec::new();
         for (w, &d) in dims.iter().enumerate() {
             let data: Vec<f32> = fp_descs.iter().flat_map(|f| f[w].iter().copied()).collect();
             let x = Features::new(data, d).map_err(|e| MethodError::Failed(e.to_string()))?;
@@ -348,7 +337,7 @@ impl Family for CompactBofHks {
                     )
                 })
                 .map_err(|e| MethodError::Failed(format!("CompactBoFHKS {d}D k-means: {e}")))?;
-            books.push(km.centroids);
+            codebooks.push(km.centroids);
         }
         let total_fp = fp_descs
             .iter()
@@ -358,38 +347,73 @@ impl Family for CompactBofHks {
             "{total_fp} feature points over {} meshes",
             shapes.len()
         ));
-        drop(fp_descs);
-        // Pass 2: every vertex quantised.
-        let bofs = ctx.per_shape("CompactBoFHKS quantisation", shapes, |i, mesh, hash| {
-            let s = shared_signatures(ctx, i, mesh, hash, p.k)?;
-            // Each row's norm once for all the runs.
-            let norms = row_norms(&s.hks, m);
-            idx.iter()
-                .zip(&books)
-                .map(|(ix, book)| {
-                    let data = compact_rows(&s.hks, m, &norms, ix);
-                    let x = Features::new(data, ix.len()).map_err(|e| MethodError::BadMesh {
-                        index: i,
-                        reason: e.to_string(),
-                    })?;
-                    hard(book, &x, Norm::L1).map_err(|e| MethodError::BadMesh {
-                        index: i,
-                        reason: e.to_string(),
-                    })
-                })
-                .collect::<Result<Vec<_>, _>>()
-        })?;
-        Ok(wanted
-            .iter()
-            .enumerate()
-            .map(|(w, name)| RunResult {
-                name: name.to_string(),
-                descriptors: bofs.iter().map(|b| b[w].clone()).collect(),
-                dissimilarity: Arc::new(|a: &[f32], b: &[f32]| Distance::L1.eval(a, b)),
-                notes: notes.clone(),
-            })
-            .collect())
+        Ok(Model::new(
+            self,
+            wanted,
+            ctx,
+            shapes.hashes.clone(),
+            notes,
+            CompactModel { codebooks },
+        ))
     }
+
+    fn describe_stage(&self) -> String {
+        "CompactBoFHKS quantisation".into()
+    }
+
+    /// Every vertex's compact HKS quantised against each run's vocabulary.
+    fn describe(
+        &self,
+        model: &Model,
+        mesh: &TriMesh,
+        hash: &str,
+        ctx: &Context,
+    ) -> Result<Description, MethodError> {
+        let state: &CompactModel = model.state()?;
+        let m = SIG_COUNT;
+        let s = shared_signatures(ctx, mesh, hash, self.params.k)?;
+        // Each row's norm once for all the runs.
+        let norms = row_norms(&s.hks, m);
+        run_dims(model.runs())
+            .iter()
+            .zip(&state.codebooks)
+            .map(|(&d, book)| {
+                let ix = compact_indices(d, m);
+                let data = compact_rows(&s.hks, m, &norms, &ix);
+                let x = Features::new(data, ix.len())
+                    .map_err(|e| MethodError::Failed(e.to_string()))?;
+                hard(book, &x, Norm::L1).map_err(|e| MethodError::Failed(e.to_string()))
+            })
+            .collect::<Result<Vec<_>, _>>()
+            .map(Description::from)
+    }
+
+    fn dissimilarity(&self, model: &Model, run: &str) -> Result<Dissimilarity, MethodError> {
+        model.run_index(run)?;
+        Ok(Arc::new(|a: &[f32], b: &[f32]| Distance::L1.eval(a, b)))
+    }
+
+    fn standard_distance(&self, _: &Model, _: &str) -> Option<Distance> {
+        Some(Distance::L1)
+    }
+
+    fn decode_state(&self, bytes: &[u8]) -> Result<Arc<dyn ModelState>, MethodError> {
+        decode_state::<CompactModel>(bytes)
+    }
+}
+
+/// The fitted part of CompactBoFHKS: one k-means vocabulary per run (in the model's run order).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct CompactModel {
+    /// The `v x d` word centroids of each run.
+    pub codebooks: Vec<Features>,
+}
+
+/// The compact dimension of each run name (names checked by [`check_wanted`]).
+fn run_dims(runs: &[String]) -> Vec<usize> {
+    runs.iter()
+        .filter_map(|w| RUNS.iter().position(|r| r == w).map(|i| DIMS[i]))
+        .collect()
 }
 
 #[cfg(test)]

@@ -1,8 +1,20 @@
-//! What a method is: a [`Family`] of runs computed from one pass over a [`ShapeSet`], in a
-//! [`Context`] that carries the disk cache, the seed and progress reporting.
+//! What a method is: a [`Family`] of runs split, as every retrieval library splits it, into a
+//! database-level **fit** (codebooks, GMMs, PCA, vocabularies, reference weights: a versioned,
+//! serialisable [`Model`]) and a per-mesh **describe** that turns any mesh, in the database or
+//! not, into one descriptor per run; the run's dissimilarity compares descriptors. A
+//! [`Context`] carries the disk cache, the seed and progress reporting.
+//!
+//! [`Family::compute`] is fit + describe-all, the batch job of the track. A family whose
+//! in-sample descriptors come from a transductive step (SV-LSF_kpca50's kernel PCA scores of the
+//! fitted shapes) overrides [`Family::describe_all`] to give those in-sample values and keeps an
+//! out-of-sample [`Family::describe`] that agrees with them to rounding (each such family tests
+//! it).
 
+use nonrigid_encode::Distance;
 use nonrigid_mesh::{cache::DiskCache, TriMesh};
 use rayon::prelude::*;
+use serde::{de::DeserializeOwned, Deserialize, Serialize};
+use std::any::Any;
 use std::sync::Arc;
 
 /// Errors of a method run.
@@ -22,6 +34,18 @@ pub enum MethodError {
     /// A cache or output I/O failure.
     #[error(transparent)]
     Io(#[from] std::io::Error),
+}
+
+impl MethodError {
+    /// The error as one about shape `index` of a database (a plain failure becomes
+    /// [`MethodError::BadMesh`]; other errors are kept).
+    pub fn at(self, index: usize) -> MethodError {
+        match self {
+            MethodError::Failed(reason) => MethodError::BadMesh { index, reason },
+            MethodError::BadMesh { reason, .. } => MethodError::BadMesh { index, reason },
+            other => other,
+        }
+    }
 }
 
 /// The database a family runs on: meshes and their content hashes (cache keys).
@@ -253,21 +277,358 @@ impl RunResult {
     }
 }
 
-/// A family of runs computed together from one pass over the shapes.
+/// The fitted state of a family, type-erased so that every family's model travels as one type;
+/// any `Serialize + Send + Sync + 'static` value is one (bincode bytes on disk).
+pub trait ModelState: Any + Send + Sync {
+    /// The state's bincode bytes.
+    fn to_bytes(&self) -> Result<Vec<u8>, MethodError>;
+    /// The state as `Any`, for [`Model::state`].
+    fn as_any(&self) -> &dyn Any;
+}
+
+impl<T: Serialize + Any + Send + Sync> ModelState for T {
+    fn to_bytes(&self) -> Result<Vec<u8>, MethodError> {
+        bincode::serialize(self)
+            .map_err(|e| MethodError::Failed(format!("model state does not serialise: {e}")))
+    }
+
+    fn as_any(&self) -> &dyn Any {
+        self
+    }
+}
+
+/// Decodes a family's state from [`ModelState::to_bytes`]' output (what
+/// [`Family::decode_state`] implementations call with their state type).
+pub fn decode_state<T: DeserializeOwned + Serialize + Send + Sync + 'static>(
+    bytes: &[u8],
+) -> Result<Arc<dyn ModelState>, MethodError> {
+    let v: T = bincode::deserialize(bytes).map_err(|e| {
+        MethodError::Failed(format!(
+            "model state of type {} does not decode: {e}",
+            std::any::type_name::<T>()
+        ))
+    })?;
+    Ok(Arc::new(v))
+}
+
+/// What a fitted model is and was fitted on: the readable part of a [`Model`], stored as JSON.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ModelHeader {
+    /// The family's [`Family::id`].
+    pub family: String,
+    /// The family's [`Family::model_version`] when fitted; a different version is refused.
+    pub version: u32,
+    /// The runs the model describes, in the family's order; descriptors come in this order.
+    pub runs: Vec<String>,
+    /// The family's [`Family::params`] when fitted.
+    pub params: String,
+    /// The seed of every random step of the fit and of describing.
+    pub seed: u64,
+    /// Content hashes of the shapes the model was fitted on (empty when nothing is fitted).
+    pub fitted_on: Vec<String>,
+    /// Notes on the fit shared by every run (for the report).
+    pub notes: Vec<String>,
+    /// Notes on the fit for one run each, aligned with `runs`.
+    pub run_notes: Vec<Vec<String>>,
+}
+
+/// A family's fitted model: its header and its typed state.
+#[derive(Clone)]
+pub struct Model {
+    /// What the model is and was fitted on.
+    pub header: ModelHeader,
+    state: Arc<dyn ModelState>,
+}
+
+impl std::fmt::Debug for Model {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Model")
+            .field("header", &self.header)
+            .finish_non_exhaustive()
+    }
+}
+
+/// The first bytes of a model file.
+const MODEL_MAGIC: &[u8; 8] = b"NRMODEL1";
+
+impl Model {
+    /// A model of `family` for the runs `wanted` (put in the family's order), fitted in `ctx` on
+    /// the shapes with content hashes `fitted_on`.
+    pub fn new<F: Family + ?Sized, T: ModelState>(
+        family: &F,
+        wanted: &[&str],
+        ctx: &Context,
+        fitted_on: Vec<String>,
+        notes: Vec<String>,
+        state: T,
+    ) -> Model {
+        let runs = ordered_runs(family, wanted);
+        let run_notes = vec![Vec::new(); runs.len()];
+        Model {
+            header: ModelHeader {
+                family: family.id().to_string(),
+                version: family.model_version(),
+                runs,
+                params: family.params(),
+                seed: ctx.seed,
+                fitted_on,
+                notes,
+                run_notes,
+            },
+            state: Arc::new(state),
+        }
+    }
+
+    /// A model with nothing fitted (families whose descriptors need no database).
+    pub fn stateless<F: Family + ?Sized>(family: &F, wanted: &[&str], ctx: &Context) -> Model {
+        Model::new(family, wanted, ctx, Vec::new(), Vec::new(), ())
+    }
+
+    /// Adds a note on the fit for run `run` (ignored when the model does not describe it).
+    pub fn note_run(&mut self, run: &str, note: String) {
+        if let Some(i) = self.header.runs.iter().position(|r| r == run) {
+            self.header.run_notes[i].push(note);
+        }
+    }
+
+    /// The runs described, in descriptor order.
+    pub fn runs(&self) -> &[String] {
+        &self.header.runs
+    }
+
+    /// The position of `run` among [`Model::runs`].
+    pub fn run_index(&self, run: &str) -> Result<usize, MethodError> {
+        self.header
+            .runs
+            .iter()
+            .position(|r| r == run)
+            .ok_or_else(|| {
+                MethodError::Failed(format!(
+                    "the {} model does not describe run {run} (it has {:?})",
+                    self.header.family, self.header.runs
+                ))
+            })
+    }
+
+    /// The family's state, if it is a `T`.
+    pub fn state<T: 'static>(&self) -> Result<&T, MethodError> {
+        self.state.as_any().downcast_ref::<T>().ok_or_else(|| {
+            MethodError::Failed(format!(
+                "the {} model's state is not a {}",
+                self.header.family,
+                std::any::type_name::<T>()
+            ))
+        })
+    }
+
+    /// The model as one file's bytes: a magic, the header as JSON, then the state's bytes.
+    pub fn to_bytes(&self) -> Result<Vec<u8>, MethodError> {
+        let header = serde_json::to_vec_pretty(&self.header)
+            .map_err(|e| MethodError::Failed(format!("model header: {e}")))?;
+        let state = self.state.to_bytes()?;
+        let mut out = Vec::with_capacity(16 + header.len() + state.len());
+        out.extend_from_slice(MODEL_MAGIC);
+        out.extend_from_slice(&(header.len() as u64).to_le_bytes());
+        out.extend_from_slice(&header);
+        out.extend_from_slice(&state);
+        Ok(out)
+    }
+
+    /// Reads a model written by [`Model::to_bytes`] for `family`; refuses another family's model
+    /// and a model of another format version, saying which.
+    pub fn from_bytes(family: &dyn Family, bytes: &[u8]) -> Result<Model, MethodError> {
+        let bad = |why: String| MethodError::Failed(format!("not a usable model file: {why}"));
+        if bytes.len() < 16 || &bytes[..8] != MODEL_MAGIC {
+            return Err(bad("it does not start with NRMODEL1".into()));
+        }
+        let len = u64::from_le_bytes(bytes[8..16].try_into().expect("8 bytes")) as usize;
+        let Some(header_bytes) = bytes.get(16..16usize.saturating_add(len)) else {
+            return Err(bad(format!("header of {len} bytes runs past the end")));
+        };
+        let header: ModelHeader =
+            serde_json::from_slice(header_bytes).map_err(|e| bad(format!("header: {e}")))?;
+        if header.family != family.id() {
+            return Err(bad(format!(
+                "it is a {} model, not {}",
+                header.family,
+                family.id()
+            )));
+        }
+        if header.version != family.model_version() {
+            return Err(MethodError::Failed(format!(
+                "the {} model has format version {}, this nonrigid reads version {}: refit it \
+                 (`nonrigid index refit`)",
+                header.family,
+                header.version,
+                family.model_version()
+            )));
+        }
+        if header.run_notes.len() != header.runs.len() {
+            return Err(bad("run notes do not match the runs".into()));
+        }
+        let state = family.decode_state(&bytes[16 + len..])?;
+        Ok(Model { header, state })
+    }
+}
+
+/// One mesh described: a descriptor per run of the model (in [`Model::runs`] order) and
+/// warnings about this mesh (fewer eigenpairs than asked, unreachable samples, ...), which the
+/// track gathers into the run's notes.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Description {
+    /// One descriptor per run.
+    pub descriptors: Vec<Vec<f32>>,
+    /// What was unusual about this mesh.
+    pub warnings: Vec<String>,
+}
+
+impl From<Vec<Vec<f32>>> for Description {
+    fn from(descriptors: Vec<Vec<f32>>) -> Self {
+        Description {
+            descriptors,
+            warnings: Vec::new(),
+        }
+    }
+}
+
+/// A family of runs that share their per-mesh features and their fit.
 pub trait Family: Send + Sync {
-    /// A short identifier (module name), used in cache keys and the report.
+    /// A short identifier (module name), used in cache keys, model files and the report.
     fn id(&self) -> &'static str;
     /// The Table 1 names (or baseline names) of the runs this family produces.
     fn runs(&self) -> &'static [&'static str];
     /// Human-readable parameters, shown in the report.
     fn params(&self) -> String;
-    /// Computes the runs named in `wanted` (a subset of `runs()`) on `shapes`.
+    /// The format version of this family's model; bumped whenever its state's layout or meaning
+    /// changes, so that an old model is refused rather than misread.
+    fn model_version(&self) -> u32 {
+        1
+    }
+    /// Fits the database-level model for the runs `wanted` (a subset of `runs()`) on `shapes`.
+    fn fit(&self, shapes: &ShapeSet, wanted: &[&str], ctx: &Context) -> Result<Model, MethodError>;
+    /// Describes one mesh (content hash `hash`) with `model`: one descriptor per model run.
+    fn describe(
+        &self,
+        model: &Model,
+        mesh: &TriMesh,
+        hash: &str,
+        ctx: &Context,
+    ) -> Result<Description, MethodError>;
+    /// How two descriptors of `run` are compared under `model`.
+    fn dissimilarity(&self, model: &Model, run: &str) -> Result<Dissimilarity, MethodError>;
+    /// The standard distance `run` is compared by, when its dissimilarity is exactly one
+    /// (the index builds an approximate search for L1, L2 and cosine runs).
+    fn standard_distance(&self, _model: &Model, _run: &str) -> Option<Distance> {
+        None
+    }
+    /// Rebuilds this family's model state from its bytes (`decode_state::<MyState>(bytes)`).
+    fn decode_state(&self, bytes: &[u8]) -> Result<Arc<dyn ModelState>, MethodError>;
+    /// The progress stage name of describing a database.
+    fn describe_stage(&self) -> String {
+        format!("{} descriptors", self.id())
+    }
+    /// Describes every shape of a database with `model` (rows in shape order), in parallel; a
+    /// failure names the shape. Transductive families return their in-sample descriptors here.
+    fn describe_all(
+        &self,
+        model: &Model,
+        shapes: &ShapeSet,
+        ctx: &Context,
+    ) -> Result<Vec<Description>, MethodError> {
+        ctx.per_shape(&self.describe_stage(), shapes, |i, mesh, hash| {
+            self.describe(model, mesh, hash, ctx).map_err(|e| e.at(i))
+        })
+    }
+    /// Fit on `shapes`, then describe them all: the runs `wanted` as a batch job.
     fn compute(
         &self,
         shapes: &ShapeSet,
         wanted: &[&str],
         ctx: &Context,
-    ) -> Result<Vec<RunResult>, MethodError>;
+    ) -> Result<Vec<RunResult>, MethodError> {
+        let model = self.fit(shapes, wanted, ctx)?;
+        let described = self.describe_all(&model, shapes, ctx)?;
+        run_results(self, &model, described)
+    }
+}
+
+/// The runs of `model` from its database's descriptions, with the fit's notes and each shape's
+/// warnings gathered into the notes ("N mesh(es) (rows ...): warning").
+pub fn run_results<F: Family + ?Sized>(
+    family: &F,
+    model: &Model,
+    described: Vec<Description>,
+) -> Result<Vec<RunResult>, MethodError> {
+    let mut warned: Vec<(String, Vec<usize>)> = Vec::new();
+    for (i, d) in described.iter().enumerate() {
+        for w in &d.warnings {
+            match warned.iter_mut().find(|(text, _)| text == w) {
+                Some((_, rows)) => rows.push(i),
+                None => warned.push((w.clone(), vec![i])),
+            }
+        }
+    }
+    let warnings: Vec<String> = warned
+        .into_iter()
+        .map(|(w, rows)| format!("{} mesh(es) (rows {rows:?}): {w}", rows.len()))
+        .collect();
+    let mut per_run: Vec<Vec<Vec<f32>>> =
+        vec![Vec::with_capacity(described.len()); model.runs().len()];
+    for (i, d) in described.into_iter().enumerate() {
+        if d.descriptors.len() != per_run.len() {
+            return Err(MethodError::BadMesh {
+                index: i,
+                reason: format!(
+                    "family {} gave {} descriptors for {} runs",
+                    family.id(),
+                    d.descriptors.len(),
+                    per_run.len()
+                ),
+            });
+        }
+        for (slot, v) in per_run.iter_mut().zip(d.descriptors) {
+            slot.push(v);
+        }
+    }
+    model
+        .runs()
+        .iter()
+        .zip(per_run)
+        .enumerate()
+        .map(|(j, (name, descriptors))| {
+            let mut notes = model.header.notes.clone();
+            notes.extend(model.header.run_notes[j].iter().cloned());
+            notes.extend(warnings.iter().cloned());
+            Ok(RunResult {
+                name: name.clone(),
+                descriptors,
+                dissimilarity: family.dissimilarity(model, name)?,
+                notes,
+            })
+        })
+        .collect()
+}
+
+/// The runs of `family` that are in `wanted`, in the family's order (the order of a model's
+/// descriptors).
+pub fn ordered_runs<F: Family + ?Sized>(family: &F, wanted: &[&str]) -> Vec<String> {
+    family
+        .runs()
+        .iter()
+        .filter(|r| wanted.contains(r))
+        .map(|r| r.to_string())
+        .collect()
+}
+
+/// Checks that every run in `wanted` is one of `family`'s, naming the first that is not.
+pub fn check_wanted<F: Family + ?Sized>(family: &F, wanted: &[&str]) -> Result<(), MethodError> {
+    match wanted.iter().find(|w| !family.runs().contains(w)) {
+        Some(w) => Err(MethodError::Failed(format!(
+            "family {} does not make run {w}",
+            family.id()
+        ))),
+        None => Ok(()),
+    }
 }
 
 #[cfg(test)]

@@ -50,11 +50,15 @@
 //! Nothing here is hand-written beyond the glue: GMM, Fisher vector and distance come from
 //! `nonrigid-encode`.
 
-use crate::family::{Context, Family, MethodError, RunResult, ShapeSet};
+use crate::family::{
+    check_wanted, decode_state, ordered_runs, Context, Description, Dissimilarity, Family,
+    MethodError, Model, ModelState, ShapeSet,
+};
 use crate::spectral_common::{shared_signatures, SpectralSignatures, SPECTRAL_K};
 use nonrigid_encode::fisher::Fisher1d;
 use nonrigid_encode::gmm::{Gmm, GmmParams};
 use nonrigid_encode::{Distance, Features};
+use nonrigid_mesh::TriMesh;
 use rand::seq::SliceRandom;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -223,13 +227,6 @@ fn fail(layer: usize, e: impl std::fmt::Display) -> MethodError {
     MethodError::Failed(format!("FVF layer {layer}: {e}"))
 }
 
-fn bad(index: usize, e: impl std::fmt::Display) -> MethodError {
-    MethodError::BadMesh {
-        index,
-        reason: e.to_string(),
-    }
-}
-
 /// The FVF descriptor of one shape: for each layer `j`, the Fisher vector (eqs. 16-17) of its
 /// `n` standardised values under layer `j`'s GMM, `[u_j1..u_jK, v_j1..v_jK]`, concatenated over
 /// layers.
@@ -312,28 +309,22 @@ impl Family for Fvf {
         )
     }
 
-    fn compute(
-        &self,
-        shapes: &ShapeSet,
-        wanted: &[&str],
-        ctx: &Context,
-    ) -> Result<Vec<RunResult>, MethodError> {
+    fn fit(&self, shapes: &ShapeSet, wanted: &[&str], ctx: &Context) -> Result<Model, MethodError> {
+        check_wanted(self, wanted)?;
         let p = &self.params;
-        let sigs: Vec<Signature> = wanted
+        let sigs: Vec<Signature> = ordered_runs(self, wanted)
             .iter()
-            .map(|w| {
-                Signature::of_run(w)
-                    .ok_or_else(|| MethodError::Failed(format!("family fvf does not make run {w}")))
-            })
-            .collect::<Result<_, _>>()?;
+            .filter_map(|w| Signature::of_run(w))
+            .collect();
         let dict = dictionary_rows(shapes.len(), p);
         if dict.is_empty() {
             return Err(MethodError::Failed("FVF: empty database".into()));
         }
         let quota = p.max_training_points.div_ceil(dict.len()).max(1);
-        // Pass 1: signatures of every mesh (cached); dictionary rows return a seeded vertex sample.
+        // Signatures of every mesh (cached, read again by describe); dictionary rows return a
+        // seeded vertex sample.
         let picks = ctx.per_shape("FVF signatures", shapes, |i, mesh, hash| {
-            let s = shared_signatures(ctx, i, mesh, hash, p.k)?;
+            let s = shared_signatures(ctx, mesh, hash, p.k).map_err(|e| e.at(i))?;
             if i >= dict.len() {
                 return Ok(None);
             }
@@ -342,7 +333,7 @@ impl Family for Fvf {
             idx.truncate(quota);
             idx.sort_unstable();
             let take = |sig: Signature| {
-                let (v, d) = layer_values(sig, &s).map_err(|e| bad(i, e))?;
+                let (v, d) = layer_values(sig, &s).map_err(|e| e.at(i))?;
                 let rows = idx
                     .iter()
                     .flat_map(|&r| v[r * d..(r + 1) * d].iter().copied())
@@ -354,8 +345,8 @@ impl Family for Fvf {
                 .collect::<Result<Vec<_>, MethodError>>()
                 .map(Some)
         })?;
-        let dict_hashes: Vec<&str> = dict.iter().map(|&i| shapes.hashes[i].as_str()).collect();
-        let mut models = Vec::new();
+        let dict_hashes: Vec<String> = dict.iter().map(|&i| shapes.hashes[i].clone()).collect();
+        let mut layers = Vec::new();
         let mut trained = Vec::new();
         for (w, &sig) in sigs.iter().enumerate() {
             let mut samples = Vec::new();
@@ -378,39 +369,97 @@ impl Family for Fvf {
                 .one_step(&format!("FVF {} dictionary", sig.tag()), || {
                     ctx.cached("fvf-gmm", &key, || fit_layers(&samples, dim, p, ctx.seed))
                 })?;
-            models.push(gmms);
+            layers.push(gmms);
             trained.push(samples.len() / dim.max(1));
         }
-        drop(picks);
-        let prepared: Vec<Vec<Fisher1d>> = models
-            .iter()
-            .map(|m| prepare_layers(m))
-            .collect::<Result<_, _>>()?;
-        // Pass 2: Fisher vectors, reading each mesh's signatures back from the cache.
-        let fvs = ctx.per_shape("FVF Fisher vectors", shapes, |i, mesh, hash| {
-            let s = shared_signatures(ctx, i, mesh, hash, p.k)?;
-            sigs.iter()
-                .zip(models.iter().zip(&prepared))
-                .map(|(&g, (gm, pm))| {
-                    let (v, d) = layer_values(g, &s).map_err(|e| bad(i, e))?;
-                    encode_prepared(gm, pm, &v, d).map_err(|e| bad(i, e))
-                })
-                .collect::<Result<Vec<_>, _>>()
-        })?;
-        let mut out = Vec::new();
-        for (w, name) in wanted.iter().enumerate() {
-            out.push(RunResult {
-                name: name.to_string(),
-                descriptors: fvs.iter().map(|f| f[w].clone()).collect(),
-                dissimilarity: Arc::new(|a: &[f32], b: &[f32]| Distance::L1.eval(a, b)),
-                notes: vec![format!(
+        let mut model = Model::new(
+            self,
+            wanted,
+            ctx,
+            dict_hashes,
+            Vec::new(),
+            FvfModel {
+                layers,
+                prepared: Default::default(),
+            },
+        );
+        for (w, name) in ordered_runs(self, wanted).iter().enumerate() {
+            model.note_run(
+                name,
+                format!(
                     "dictionary: rows 0..{} of the database, {} sampled vertices per layer",
                     dict.len(),
                     trained[w]
-                )],
-            });
+                ),
+            );
         }
-        Ok(out)
+        Ok(model)
+    }
+
+    fn describe_stage(&self) -> String {
+        "FVF Fisher vectors".into()
+    }
+
+    /// The Fisher vectors of the mesh's signatures against each run's dictionary.
+    fn describe(
+        &self,
+        model: &Model,
+        mesh: &TriMesh,
+        hash: &str,
+        ctx: &Context,
+    ) -> Result<Description, MethodError> {
+        let state: &FvfModel = model.state()?;
+        let prepared = state.prepared()?;
+        let s = shared_signatures(ctx, mesh, hash, self.params.k)?;
+        model
+            .runs()
+            .iter()
+            .filter_map(|w| Signature::of_run(w))
+            .zip(state.layers.iter().zip(prepared))
+            .map(|(g, (gm, pm))| {
+                let (v, d) = layer_values(g, &s)?;
+                encode_prepared(gm, pm, &v, d)
+            })
+            .collect::<Result<Vec<_>, _>>()
+            .map(Description::from)
+    }
+
+    fn dissimilarity(&self, model: &Model, run: &str) -> Result<Dissimilarity, MethodError> {
+        model.run_index(run)?;
+        Ok(Arc::new(|a: &[f32], b: &[f32]| Distance::L1.eval(a, b)))
+    }
+
+    fn standard_distance(&self, _: &Model, _: &str) -> Option<Distance> {
+        Some(Distance::L1)
+    }
+
+    fn decode_state(&self, bytes: &[u8]) -> Result<Arc<dyn ModelState>, MethodError> {
+        decode_state::<FvfModel>(bytes)
+    }
+}
+
+/// The fitted part of FVF: each run's per-layer dictionary (in the model's run order).
+#[derive(Serialize, Deserialize)]
+pub struct FvfModel {
+    /// One [`Layer`] per signature dimension, for each run.
+    pub layers: Vec<Vec<Layer>>,
+    /// The layers prepared for encoding, derived once on first use.
+    #[serde(skip)]
+    prepared: std::sync::OnceLock<Vec<Vec<Fisher1d>>>,
+}
+
+impl FvfModel {
+    /// Each run's layers prepared by [`prepare_layers`] (computed on first use).
+    fn prepared(&self) -> Result<&Vec<Vec<Fisher1d>>, MethodError> {
+        if let Some(p) = self.prepared.get() {
+            return Ok(p);
+        }
+        let p = self
+            .layers
+            .iter()
+            .map(|l| prepare_layers(l))
+            .collect::<Result<Vec<_>, _>>()?;
+        Ok(self.prepared.get_or_init(|| p))
     }
 }
 

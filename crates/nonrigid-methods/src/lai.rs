@@ -24,13 +24,17 @@
 //!
 //! Hand-written: the means and the entropy weights (a few lines each).
 
-use crate::family::{Context, Family, MethodError, RunResult, ShapeSet};
+use crate::family::{
+    check_wanted, decode_state, Context, Description, Dissimilarity, Family, MethodError, Model,
+    ModelState, ShapeSet,
+};
 use crate::spectral_common::{shared_signatures, SpectralSignatures, SPECTRAL_K};
 use nonrigid_encode::Distance;
 use nonrigid_mesh::TriMesh;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
 use std::sync::Arc;
 
 /// The runs this family produces.
@@ -237,7 +241,7 @@ impl Lai {
         stage: &str,
     ) -> Result<Vec<LaiDescriptor>, MethodError> {
         ctx.per_shape(stage, shapes, |i, mesh, hash| {
-            let s = shared_signatures(ctx, i, mesh, hash, self.k)?;
+            let s = shared_signatures(ctx, mesh, hash, self.k).map_err(|e| e.at(i))?;
             Ok(from_sigs(mesh, &s))
         })
     }
@@ -281,106 +285,159 @@ impl Family for Lai {
         )
     }
 
-    fn compute(
-        &self,
-        shapes: &ShapeSet,
-        wanted: &[&str],
-        ctx: &Context,
-    ) -> Result<Vec<RunResult>, MethodError> {
-        for w in wanted {
-            if !RUNS.contains(w) {
-                return Err(MethodError::Failed(format!(
-                    "family lai does not make run {w}"
-                )));
-            }
-        }
+    fn fit(&self, shapes: &ShapeSet, wanted: &[&str], ctx: &Context) -> Result<Model, MethodError> {
+        check_wanted(self, wanted)?;
         if shapes.is_empty() {
             return Err(MethodError::Failed("Lai et al.: empty database".into()));
         }
+        if !wanted.contains(&"Multi-Feature") {
+            return Ok(Model::new(
+                self,
+                wanted,
+                ctx,
+                Vec::new(),
+                Vec::new(),
+                LaiModel { fusion: None },
+            ));
+        }
         let descs = self.descriptors(shapes, ctx, "Lai global descriptors")?;
         let parts = feature_vectors(&descs);
-        let mut out = Vec::new();
-        for name in wanted {
-            let (w, note) = match *name {
-                "HKS" => (0, None),
-                "WKS" => (1, None),
-                "SA" => (2, None),
-                _ => (3, None::<String>),
-            };
-            if w < 3 {
-                let d = parts[w].1;
-                out.push(RunResult {
-                    name: name.to_string(),
-                    descriptors: parts[w].0.clone(),
-                    dissimilarity: Arc::new(move |a: &[f32], b: &[f32]| d.eval(a, b)),
-                    notes: note.into_iter().collect(),
-                });
-                continue;
+        let mut notes = Vec::new();
+        let (weights, entropies, clamp) = match ctx.reference {
+            Some((rs, labels)) => {
+                let rd = self.descriptors(rs, ctx, "Lai reference descriptors")?;
+                notes.push(format!(
+                    "weights estimated on the given reference ({} models)",
+                    rs.len()
+                ));
+                estimate_weights(&rd, labels, self.top)
             }
-            let mut notes = Vec::new();
-            let (weights, entropies, clamp) = match ctx.reference {
-                Some((rs, labels)) => {
-                    let rd = self.descriptors(rs, ctx, "Lai reference descriptors")?;
-                    notes.push(format!(
-                        "weights estimated on the given reference ({} models)",
-                        rs.len()
-                    ));
-                    estimate_weights(&rd, labels, self.top)
-                }
-                None => {
-                    let (rs, labels) = self.synthetic_reference(ctx.seed)?;
-                    let rd = self.descriptors(&rs, ctx, "Lai reference descriptors")?;
-                    notes.push(format!(
-                        "no reference given: weights estimated on a synthetic {}x{} benchmark (seed {REFERENCE_SEED} mixed with {})",
-                        self.reference_size.0, self.reference_size.1, ctx.seed
-                    ));
-                    estimate_weights(&rd, &labels, self.top)
-                }
-            };
-            notes.push(format!(
-                "entropies (HKS, WKS, SA) = {entropies:?}; weights = {weights:?}"
-            ));
-            notes.extend(clamp);
-            // Each distance's maximum over the database, for eq. 13's normalisation.
-            let maxes: Vec<f64> = parts
-                .iter()
-                .map(|(v, d)| {
-                    (0..v.len())
-                        .into_par_iter()
-                        .map(|i| {
-                            (0..v.len())
-                                .map(|j| d.eval(&v[i], &v[j]))
-                                .fold(0.0, f64::max)
-                        })
-                        .reduce(|| 0.0, f64::max)
-                })
-                .collect();
-            let lens = [parts[0].0[0].len(), parts[1].0[0].len()];
-            let fused: Vec<Vec<f32>> = (0..descs.len())
-                .map(|i| {
-                    parts
-                        .iter()
-                        .flat_map(|(v, _)| v[i].iter().copied())
-                        .collect()
-                })
-                .collect();
-            let scale: Vec<f64> = weights
-                .iter()
-                .zip(&maxes)
-                .map(|(w, m)| if *m > 0.0 { w / m } else { 0.0 })
-                .collect();
-            out.push(RunResult {
-                name: name.to_string(),
-                descriptors: fused,
-                dissimilarity: Arc::new(move |a: &[f32], b: &[f32]| {
-                    let (h, w) = (lens[0], lens[0] + lens[1]);
-                    scale[0] * Distance::L2.eval(&a[..h], &b[..h])
-                        + scale[1] * Distance::L2.eval(&a[h..w], &b[h..w])
-                        + scale[2] * Distance::L1.eval(&a[w..], &b[w..])
-                }),
-                notes,
-            });
+            None => {
+                let (rs, labels) = self.synthetic_reference(ctx.seed)?;
+                let rd = self.descriptors(&rs, ctx, "Lai reference descriptors")?;
+                notes.push(format!(
+                    "no reference given: weights estimated on a synthetic {}x{} benchmark (seed {REFERENCE_SEED} mixed with {})",
+                    self.reference_size.0, self.reference_size.1, ctx.seed
+                ));
+                estimate_weights(&rd, &labels, self.top)
+            }
+        };
+        notes.push(format!(
+            "entropies (HKS, WKS, SA) = {entropies:?}; weights = {weights:?}"
+        ));
+        notes.extend(clamp);
+        // Each distance's maximum over the database, for eq. 13's normalisation.
+        let maxes: Vec<f64> = parts
+            .iter()
+            .map(|(v, d)| {
+                (0..v.len())
+                    .into_par_iter()
+                    .map(|i| {
+                        (0..v.len())
+                            .map(|j| d.eval(&v[i], &v[j]))
+                            .fold(0.0, f64::max)
+                    })
+                    .reduce(|| 0.0, f64::max)
+            })
+            .collect();
+        let scale: Vec<f64> = weights
+            .iter()
+            .zip(&maxes)
+            .map(|(w, m)| if *m > 0.0 { w / m } else { 0.0 })
+            .collect();
+        let lens = [parts[0].0[0].len(), parts[1].0[0].len()];
+        let mut model = Model::new(
+            self,
+            wanted,
+            ctx,
+            shapes.hashes.clone(),
+            Vec::new(),
+            LaiModel {
+                fusion: Some(Fusion { scale, lens }),
+            },
+        );
+        for n in notes {
+            model.note_run("Multi-Feature", n);
         }
-        Ok(out)
+        Ok(model)
     }
+
+    fn describe_stage(&self) -> String {
+        "Lai descriptors".into()
+    }
+
+    fn describe(
+        &self,
+        model: &Model,
+        mesh: &TriMesh,
+        hash: &str,
+        ctx: &Context,
+    ) -> Result<Description, MethodError> {
+        let s = shared_signatures(ctx, mesh, hash, self.k)?;
+        let d = from_sigs(mesh, &s);
+        let f = |v: &[f64]| v.iter().map(|&x| x as f32).collect::<Vec<f32>>();
+        Ok(model
+            .runs()
+            .iter()
+            .map(|run| match run.as_str() {
+                "HKS" => f(&d.hks),
+                "WKS" => f(&d.wks),
+                "SA" => vec![d.sa as f32],
+                _ => {
+                    let mut v = f(&d.hks);
+                    v.extend(f(&d.wks));
+                    v.push(d.sa as f32);
+                    v
+                }
+            })
+            .collect::<Vec<_>>()
+            .into())
+    }
+
+    fn dissimilarity(&self, model: &Model, run: &str) -> Result<Dissimilarity, MethodError> {
+        model.run_index(run)?;
+        if let Some(d) = self.standard_distance(model, run) {
+            return Ok(Arc::new(move |a: &[f32], b: &[f32]| d.eval(a, b)));
+        }
+        let state: &LaiModel = model.state()?;
+        let Some(Fusion { scale, lens }) = state.fusion.clone() else {
+            return Err(MethodError::Failed(
+                "the Lai model was fitted without Multi-Feature".into(),
+            ));
+        };
+        Ok(Arc::new(move |a: &[f32], b: &[f32]| {
+            let (h, w) = (lens[0], lens[0] + lens[1]);
+            scale[0] * Distance::L2.eval(&a[..h], &b[..h])
+                + scale[1] * Distance::L2.eval(&a[h..w], &b[h..w])
+                + scale[2] * Distance::L1.eval(&a[w..], &b[w..])
+        }))
+    }
+
+    fn standard_distance(&self, _: &Model, run: &str) -> Option<Distance> {
+        match run {
+            "HKS" | "WKS" => Some(Distance::L2),
+            "SA" => Some(Distance::L1),
+            _ => None,
+        }
+    }
+
+    fn decode_state(&self, bytes: &[u8]) -> Result<Arc<dyn ModelState>, MethodError> {
+        decode_state::<LaiModel>(bytes)
+    }
+}
+
+/// The fitted part of Lai et al.'s runs: Multi-Feature's fusion (eq. 13), when fitted.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct LaiModel {
+    /// The fusion of the three distances, present when Multi-Feature was fitted.
+    pub fusion: Option<Fusion>,
+}
+
+/// Eq. 13's fusion: `sum_i scale_i d_i` with `scale_i = W_i / max d_i` over the fitted database.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Fusion {
+    /// `W_i / max d_i` for (HKS, WKS, SA).
+    pub scale: Vec<f64>,
+    /// Lengths of the HKS and WKS parts of the fused descriptor.
+    pub lens: [usize; 2],
 }

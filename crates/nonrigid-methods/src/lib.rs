@@ -26,4 +26,7 @@ pub mod snu;
 pub mod spectral_common;
 pub mod sv_lsf;
 
-pub use family::{Context, Family, MethodError, Progress, RunResult, ShapeSet};
+pub use family::{
+    Context, Description, Dissimilarity, Family, MethodError, Model, ModelHeader, Progress,
+    RunResult, ShapeSet,
+};

@@ -50,7 +50,10 @@
 //! assert_eq!(s, vec![0..3, 3..5, 5..7, 7..10]);
 //! ```
 
-use crate::family::{Context, Dissimilarity, Family, MethodError, RunResult, ShapeSet};
+use crate::family::{
+    check_wanted, decode_state, ordered_runs, Context, Description, Dissimilarity, Family,
+    MethodError, Model, ModelState, ShapeSet,
+};
 use crate::spectral_common::{shared_eigenpairs, spectral_options, SPECTRAL_K};
 use crate::sv_lsf::{pick, shape_seed};
 use nonrigid_encode::kmeans::{KMeans, KMeansParams};
@@ -327,7 +330,6 @@ impl Sg {
     pub fn features(
         &self,
         ctx: &Context,
-        index: usize,
         mesh: &nonrigid_mesh::TriMesh,
         hash: &str,
     ) -> Result<SgFeatures, MethodError> {
@@ -340,43 +342,45 @@ impl Sg {
             p.sgws
         );
         ctx.cached("sg-features", &key, || {
-            let mut pairs = shared_eigenpairs(ctx, index, mesh, hash, k)?;
+            let mut pairs = shared_eigenpairs(ctx, mesh, hash, k)?;
             pairs.truncate(p.pairs);
-            SgFeatures::from_pairs(&pairs, &p.sgws)
-                .map_err(|reason| MethodError::BadMesh { index, reason })
+            SgFeatures::from_pairs(&pairs, &p.sgws).map_err(MethodError::Failed)
         })
     }
 
-    /// Every shape's pyramid, and notes on what the fit used.
-    pub fn pyramids(
+    /// The vocabulary fitted on SGWS rows sampled evenly over `shapes`, and notes on the fit.
+    pub fn fit_vocabulary(
         &self,
         shapes: &ShapeSet,
         ctx: &Context,
-    ) -> Result<(Vec<Ispm>, Vec<String>), MethodError> {
+    ) -> Result<(KMeans, Vec<String>), MethodError> {
         let p = &self.params;
         let n = shapes.len();
         if n == 0 {
-            return Ok((Vec::new(), Vec::new()));
+            return Err(MethodError::Failed("sg: empty database".into()));
         }
-        let feats = ctx.per_shape("sg: SGWS", shapes, |i, mesh, hash| {
-            self.features(ctx, i, mesh, hash)
+        let per_shape = p.samples.div_ceil(n).max(1);
+        // Each shape's sample rows (its whole SGWS is cached for describing).
+        let parts = ctx.per_shape("sg: SGWS", shapes, |i, mesh, hash| {
+            let f = self.features(ctx, mesh, hash).map_err(|e| e.at(i))?;
+            let seed = shape_seed(ctx.seed, hash) ^ 0x5697;
+            let dim = f.dim;
+            let mut rows = Vec::with_capacity(per_shape * dim);
+            for r in pick(f.n, per_shape, seed) {
+                rows.extend_from_slice(&f.sgws[r * dim..(r + 1) * dim]);
+            }
+            Ok((dim, f.pairs, rows))
         })?;
-        let dim = feats[0].dim;
-        if let Some((i, _)) = feats.iter().enumerate().find(|(_, f)| f.dim != dim) {
+        let dim = parts[0].0;
+        if let Some((i, _)) = parts.iter().enumerate().find(|(_, f)| f.0 != dim) {
             return Err(MethodError::BadMesh {
                 index: i,
-                reason: format!("SGWS width {} differs from {dim}", feats[i].dim),
+                reason: format!("SGWS width {} differs from {dim}", parts[i].0),
             });
         }
-
-        // Vocabulary on descriptors sampled evenly over the shapes.
-        let per_shape = p.samples.div_ceil(n).max(1);
         let mut data = Vec::new();
-        for (i, f) in feats.iter().enumerate() {
-            let seed = shape_seed(ctx.seed, &shapes.hashes[i]) ^ 0x5697;
-            for r in pick(f.n, per_shape, seed) {
-                data.extend_from_slice(&f.sgws[r * dim..(r + 1) * dim]);
-            }
+        for (_, _, rows) in &parts {
+            data.extend_from_slice(rows);
         }
         let train = Features::new(data, dim).map_err(failed("k-means sample"))?;
         let k = p.vocabulary.min(train.rows()).max(1);
@@ -398,8 +402,8 @@ impl Sg {
             "vocabulary K = {k} (asked {}) fitted on {} SGWS rows; eigenpairs used {}..{}",
             p.vocabulary,
             train.rows(),
-            feats.iter().map(|f| f.pairs).min().unwrap_or(0),
-            feats.iter().map(|f| f.pairs).max().unwrap_or(0)
+            parts.iter().map(|f| f.1).min().unwrap_or(0),
+            parts.iter().map(|f| f.1).max().unwrap_or(0)
         )];
         if k < p.vocabulary {
             notes.push(format!(
@@ -407,18 +411,29 @@ impl Sg {
                 train.rows()
             ));
         }
-        drop(train);
-
-        let levels = self.levels();
-        let pyramids = ctx.per_shape("sg: ISPM", shapes, |i, _, _| {
-            let f = &feats[i];
-            let x = Features::new(f.sgws.clone(), dim).map_err(failed("assignment input"))?;
-            let labels = km.assign(&x).map_err(failed("assignment"))?;
-            Ispm::new(&labels, &f.order, k, &levels)
-                .map_err(|reason| MethodError::BadMesh { index: i, reason })
-        })?;
-        Ok((pyramids, notes))
+        Ok((km, notes))
     }
+
+    /// The pyramid of one mesh against a fitted vocabulary.
+    pub fn pyramid(
+        &self,
+        vocabulary: &KMeans,
+        mesh: &nonrigid_mesh::TriMesh,
+        hash: &str,
+        ctx: &Context,
+    ) -> Result<Ispm, MethodError> {
+        let f = self.features(ctx, mesh, hash)?;
+        let x = Features::new(f.sgws, f.dim).map_err(failed("assignment input"))?;
+        let labels = vocabulary.assign(&x).map_err(failed("assignment"))?;
+        Ispm::new(&labels, &f.order, vocabulary.k(), &self.levels()).map_err(MethodError::Failed)
+    }
+}
+
+/// The fitted part of SG: the bag-of-words vocabulary.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SgModel {
+    /// k-means on sampled SGWS rows.
+    pub vocabulary: KMeans,
 }
 
 impl Family for Sg {
@@ -448,47 +463,75 @@ impl Family for Sg {
         )
     }
 
-    fn compute(
-        &self,
-        shapes: &ShapeSet,
-        wanted: &[&str],
-        ctx: &Context,
-    ) -> Result<Vec<RunResult>, MethodError> {
-        let runs: Vec<(&str, usize)> = RUNS
-            .iter()
-            .zip(RUN_SLABS)
-            .filter(|(name, _)| wanted.contains(name))
-            .map(|(name, r)| (*name, r))
-            .collect();
-        if runs.is_empty() {
-            return Ok(Vec::new());
+    fn fit(&self, shapes: &ShapeSet, wanted: &[&str], ctx: &Context) -> Result<Model, MethodError> {
+        check_wanted(self, wanted)?;
+        let runs = ordered_runs(self, wanted);
+        for name in &runs {
+            let r = run_slabs(name);
+            if !self.levels().contains(&r) {
+                return Err(MethodError::Failed(format!(
+                    "sg: run {name} needs R = {r}, beyond the pyramid's {} levels",
+                    self.params.pyramid_levels
+                )));
+            }
         }
-        if let Some((name, r)) = runs.iter().find(|(_, r)| !self.levels().contains(r)) {
-            return Err(MethodError::Failed(format!(
-                "sg: run {name} needs R = {r}, beyond the pyramid's {} levels",
-                self.params.pyramid_levels
-            )));
+        let (vocabulary, notes) = self.fit_vocabulary(shapes, ctx)?;
+        let mut model = Model::new(
+            self,
+            wanted,
+            ctx,
+            shapes.hashes.clone(),
+            notes,
+            SgModel { vocabulary },
+        );
+        for name in &runs {
+            let r = run_slabs(name);
+            model.note_run(
+                name,
+                format!("single level R = {r} (our reading of {name})"),
+            );
         }
-        let (pyramids, notes) = self.pyramids(shapes, ctx)?;
-        Ok(runs
-            .into_iter()
-            .map(|(name, r)| {
-                let descriptors = pyramids
-                    .iter()
-                    .map(|p| p.descriptor(r).unwrap_or_default())
-                    .collect();
-                let dissimilarity: Dissimilarity = Arc::new(move |a, b| ispm_distance(a, b, r));
-                let mut n = notes.clone();
-                n.push(format!("single level R = {r} (our reading of {name})"));
-                RunResult {
-                    name: name.to_string(),
-                    descriptors,
-                    dissimilarity,
-                    notes: n,
-                }
-            })
-            .collect())
+        Ok(model)
     }
+
+    fn describe_stage(&self) -> String {
+        "sg: ISPM".into()
+    }
+
+    fn describe(
+        &self,
+        model: &Model,
+        mesh: &nonrigid_mesh::TriMesh,
+        hash: &str,
+        ctx: &Context,
+    ) -> Result<Description, MethodError> {
+        let state: &SgModel = model.state()?;
+        let p = self.pyramid(&state.vocabulary, mesh, hash, ctx)?;
+        Ok(model
+            .runs()
+            .iter()
+            .map(|name| p.descriptor(run_slabs(name)).unwrap_or_default())
+            .collect::<Vec<_>>()
+            .into())
+    }
+
+    fn dissimilarity(&self, model: &Model, run: &str) -> Result<Dissimilarity, MethodError> {
+        model.run_index(run)?;
+        let r = run_slabs(run);
+        Ok(Arc::new(move |a, b| ispm_distance(a, b, r)))
+    }
+
+    fn decode_state(&self, bytes: &[u8]) -> Result<Arc<dyn ModelState>, MethodError> {
+        decode_state::<SgModel>(bytes)
+    }
+}
+
+/// The slab count `R` of run `name` (0 for a name that is not an SG run).
+fn run_slabs(name: &str) -> usize {
+    RUNS.iter()
+        .zip(RUN_SLABS)
+        .find(|(r, _)| **r == name)
+        .map_or(0, |(_, s)| s)
 }
 
 /// The family with the author's parameters.

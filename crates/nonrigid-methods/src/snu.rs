@@ -45,7 +45,10 @@
 //!
 //! [`GeodesicSolver::matrix`]: nonrigid_mesh::geodesic::GeodesicSolver::matrix
 
-use crate::family::{Context, Family, MethodError, RunResult, ShapeSet};
+use crate::family::{
+    check_wanted, decode_state, Context, Description, Dissimilarity, Family, MethodError, Model,
+    ModelState, ShapeSet,
+};
 use nonrigid_encode::distance::Distance;
 use nonrigid_mesh::TriMesh;
 use std::sync::Arc;
@@ -217,62 +220,63 @@ impl Family for Snu {
         )
     }
 
-    fn compute(
+    fn fit(&self, _: &ShapeSet, wanted: &[&str], ctx: &Context) -> Result<Model, MethodError> {
+        check_wanted(self, wanted)?;
+        Ok(Model::stateless(self, wanted, ctx))
+    }
+
+    fn describe_stage(&self) -> String {
+        "geodesic histograms".into()
+    }
+
+    fn describe(
         &self,
-        shapes: &ShapeSet,
-        wanted: &[&str],
+        model: &Model,
+        mesh: &TriMesh,
+        hash: &str,
         ctx: &Context,
-    ) -> Result<Vec<RunResult>, MethodError> {
+    ) -> Result<Description, MethodError> {
         let p = self.params;
-        let descs = ctx.per_shape("geodesic histograms", shapes, |i, mesh, hash| {
-            let key = format!(
-                "snu-v3;mesh={hash};samples={};bins={};seed={};geodesic={}",
-                p.samples,
-                p.bins,
-                ctx.seed,
-                p.backend.name()
+        let key = format!(
+            "snu-v3;mesh={hash};samples={};bins={};seed={};geodesic={}",
+            p.samples,
+            p.bins,
+            ctx.seed,
+            p.backend.name()
+        );
+        let d: SnuDescriptor = ctx.cached("snu", &key, || snu_descriptor(mesh, &p, ctx.seed))?;
+        let mut warnings = Vec::new();
+        if d.unreachable_pairs > 0 {
+            warnings.push(
+                "sample pairs with no finite geodesic (several components), left out of the \
+                 histogram"
+                    .to_string(),
             );
-            ctx.cached("snu", &key, || snu_descriptor(mesh, &p, ctx.seed))
-                .map_err(|e| match e {
-                    MethodError::Failed(reason) => MethodError::BadMesh { index: i, reason },
-                    other => other,
-                })
-        })?;
-        let unreachable: Vec<usize> = descs
-            .iter()
-            .enumerate()
-            .filter(|(_, d)| d.unreachable_pairs > 0)
-            .map(|(i, _)| i)
-            .collect();
-        let mut notes = Vec::new();
-        if !unreachable.is_empty() {
-            notes.push(format!(
-                "{} mesh(es) have sample pairs with no finite geodesic (several components), \
-                 left out of their histograms: rows {:?}",
-                unreachable.len(),
-                unreachable
-            ));
         }
-        let hists: Vec<Vec<f32>> = descs.into_iter().map(|d| d.histogram).collect();
-        let mut out = Vec::new();
-        for name in wanted {
-            let dist = match *name {
-                "SNU_1" => Distance::L2,
-                "SNU_2" => Distance::Correlation,
-                other => {
-                    return Err(MethodError::Failed(format!(
-                        "family snu does not make run {other}"
-                    )))
-                }
-            };
-            out.push(RunResult {
-                name: name.to_string(),
-                descriptors: hists.clone(),
-                dissimilarity: Arc::new(move |a, b| dist.eval(a, b)),
-                notes: notes.clone(),
-            });
+        Ok(Description {
+            descriptors: vec![d.histogram; model.runs().len()],
+            warnings,
+        })
+    }
+
+    fn dissimilarity(&self, model: &Model, run: &str) -> Result<Dissimilarity, MethodError> {
+        model.run_index(run)?;
+        let dist = self
+            .standard_distance(model, run)
+            .ok_or_else(|| MethodError::Failed(format!("family snu does not make run {run}")))?;
+        Ok(Arc::new(move |a, b| dist.eval(a, b)))
+    }
+
+    fn standard_distance(&self, _: &Model, run: &str) -> Option<Distance> {
+        match run {
+            "SNU_1" => Some(Distance::L2),
+            "SNU_2" => Some(Distance::Correlation),
+            _ => None,
         }
-        Ok(out)
+    }
+
+    fn decode_state(&self, bytes: &[u8]) -> Result<Arc<dyn ModelState>, MethodError> {
+        decode_state::<()>(bytes)
     }
 }
 

@@ -24,10 +24,9 @@ pub fn spectral_options(k: usize) -> EigenOptions {
     EigenOptions::with_k(k)
 }
 
-/// Eigenpairs of mesh `index` (content hash `hash`) from the shared cache, computed once.
+/// Eigenpairs of `mesh` (content hash `hash`) from the shared cache, computed once.
 pub fn shared_eigenpairs(
     ctx: &Context,
-    index: usize,
     mesh: &TriMesh,
     hash: &str,
     k: usize,
@@ -36,20 +35,17 @@ pub fn shared_eigenpairs(
     // Same key as `eigenpairs_cached`, so entries are shared with the spectral CLI command.
     let key = format!("{hash}|cotangent|{}", opts.cache_key());
     ctx.cached("eigen", &key, || {
-        let lb = nonrigid_spectral::laplacian::cotangent(mesh).map_err(|e| bad(index, e))?;
+        let lb = nonrigid_spectral::laplacian::cotangent(mesh).map_err(failed)?;
         let mut pairs =
-            nonrigid_spectral::eigen::smallest_eigenpairs(&lb, &opts).map_err(|e| bad(index, e))?;
+            nonrigid_spectral::eigen::smallest_eigenpairs(&lb, &opts).map_err(failed)?;
         // The cache stores f32 vectors: round now so that a cold run equals a warm one.
         pairs.round_vectors_to_f32();
         Ok(pairs)
     })
 }
 
-fn bad(index: usize, e: impl std::fmt::Display) -> MethodError {
-    MethodError::BadMesh {
-        index,
-        reason: e.to_string(),
-    }
+fn failed(e: impl std::fmt::Display) -> MethodError {
+    MethodError::Failed(e.to_string())
 }
 
 /// Per-vertex spectral signatures of one mesh, `n x dim` row-major, stored as f32.
@@ -96,10 +92,9 @@ impl SpectralSignatures {
     }
 }
 
-/// The signatures of mesh `index` from the shared cache (eigenpairs from [`shared_eigenpairs`]).
+/// The signatures of `mesh` from the shared cache (eigenpairs from [`shared_eigenpairs`]).
 pub fn shared_signatures(
     ctx: &Context,
-    index: usize,
     mesh: &TriMesh,
     hash: &str,
     k: usize,
@@ -109,7 +104,7 @@ pub fn shared_signatures(
         spectral_options(k).cache_key()
     );
     ctx.cached("spectral-sigs", &key, || {
-        let pairs = shared_eigenpairs(ctx, index, mesh, hash, k)?;
-        SpectralSignatures::from_pairs(&pairs).map_err(|e| bad(index, e))
+        let pairs = shared_eigenpairs(ctx, mesh, hash, k)?;
+        SpectralSignatures::from_pairs(&pairs).map_err(failed)
     })
 }

@@ -214,8 +214,8 @@ mod pipeline {
     use nonrigid_mesh::cache::DiskCache;
     use nonrigid_mesh::primitives::{cube, cylinder, icosphere, torus};
     use nonrigid_mesh::TriMesh;
-    use nonrigid_methods::sv_lsf::{LsfParams, SvLsf, SvLsfParams, RUN_KPCA, RUN_SV};
-    use nonrigid_methods::{Context, Family, RunResult, ShapeSet};
+    use nonrigid_methods::sv_lsf::{LsfParams, SvLsf, SvLsfModel, SvLsfParams, RUN_KPCA, RUN_SV};
+    use nonrigid_methods::{Context, Family, Model, RunResult, ShapeSet};
 
     fn moved(mut m: TriMesh, s: f64, t: [f64; 3]) -> TriMesh {
         let (sn, cs) = (0.7 * s).sin_cos();
@@ -276,17 +276,61 @@ mod pipeline {
             ..SvLsfParams::default()
         };
         let cache = DiskCache::disabled();
-        let (svs, fit) = SvLsf { params }
-            .super_vectors(&set, &Context::plain(&cache, 1))
-            .unwrap();
+        let ctx = Context::plain(&cache, 1);
+        let fam = SvLsf { params };
+        let model = fam.fit(&set, &[RUN_SV], &ctx).unwrap();
+        let fit = &model.state::<SvLsfModel>().unwrap().summary;
         assert_eq!(fit.gmm_k, 1000);
         assert_eq!(fit.gmm_rows, 4000);
+        let svs: Vec<Vec<f32>> = fam
+            .describe_all(&model, &set, &ctx)
+            .unwrap()
+            .into_iter()
+            .map(|d| d.descriptors[0].clone())
+            .collect();
         assert_eq!(svs.len(), 4);
         for v in &svs {
             assert_eq!(v.len(), 65_000);
             let norm: f64 = v.iter().map(|&x| (x as f64).powi(2)).sum::<f64>().sqrt();
             assert!((norm - 1.0).abs() < 1e-5, "norm {norm}");
         }
+    }
+
+    #[test]
+    fn kpca_out_of_sample_equals_in_sample_and_survives_a_round_trip() {
+        let (set, _) = shapes();
+        let dir = tempfile::tempdir().unwrap();
+        let cache = DiskCache::new(dir.path());
+        let ctx = Context::plain(&cache, 4);
+        let fam = SvLsf {
+            params: SvLsfParams::small(),
+        };
+        let model = fam.fit(&set, &[RUN_SV, RUN_KPCA], &ctx).unwrap();
+        let in_sample = fam.describe_all(&model, &set, &ctx).unwrap();
+        // The model as read back from its bytes has no in-sample scores: every shape is
+        // projected out of sample.
+        let bytes = model.to_bytes().unwrap();
+        let read = Model::from_bytes(&fam, &bytes).unwrap();
+        assert_eq!(read.header, model.header);
+        let out_of_sample = fam.describe_all(&read, &set, &ctx).unwrap();
+        for (i, (a, b)) in in_sample.iter().zip(&out_of_sample).enumerate() {
+            // The super vectors are the same bytes; the projections agree to rounding.
+            assert_eq!(a.descriptors[0], b.descriptors[0], "shape {i}");
+            let one = fam
+                .describe(&model, &set.meshes[i], &set.hashes[i], &ctx)
+                .unwrap();
+            assert_eq!(one.descriptors[1], b.descriptors[1], "shape {i}");
+            assert_eq!(a.descriptors[1].len(), 8);
+            for (x, y) in a.descriptors[1].iter().zip(&b.descriptors[1]) {
+                assert!(
+                    (x - y).abs() <= 1e-6,
+                    "shape {i}: in-sample {x}, out of sample {y}"
+                );
+            }
+        }
+        // Another family's model and another version are refused.
+        let other = nonrigid_methods::baselines::D2::default();
+        assert!(Model::from_bytes(&other, &bytes).is_err());
     }
 
     #[test]

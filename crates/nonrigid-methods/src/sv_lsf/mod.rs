@@ -80,10 +80,12 @@ pub mod lsf;
 
 pub use lsf::{LsfExtractor, LsfParams, OrientedPoints, PairRule, Scratch, LSF_DIM};
 
-use crate::family::Dissimilarity;
-use crate::{Context, Family, MethodError, RunResult, ShapeSet};
+use crate::family::{
+    check_wanted, decode_state, Context, Description, Dissimilarity, Family, MethodError, Model,
+    ModelState, ShapeSet,
+};
 use nonrigid_encode::gmm::{Gmm, GmmParams};
-use nonrigid_encode::pca::{Kernel, KernelPca, Pca};
+use nonrigid_encode::pca::{Kernel, KernelPca, LinearProjection, Pca};
 use nonrigid_encode::supervector::{self, SuperVectorParams};
 use nonrigid_encode::{Distance, Features};
 use nonrigid_mesh::{normalize::bounding_sphere, sample::sample_surface, TriMesh};
@@ -323,7 +325,7 @@ pub struct SvLsf {
 }
 
 /// What the database-level fits turned out to be (for the report's notes).
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct FitSummary {
     /// LSF-625 rows the PCA was fitted on.
     pub pca_rows: usize,
@@ -335,26 +337,76 @@ pub struct FitSummary {
     pub log_likelihood: Vec<f64>,
 }
 
+/// The fitted part of SV-LSF: the LSF PCA, the GMM of the super vectors and, for
+/// SV-LSF_kpca50, the dot-kernel PCA folded into a linear map.
+#[derive(Serialize, Deserialize)]
+pub struct SvLsfModel {
+    /// The key of the database-level fits in the cache (parameters, seed, database digest);
+    /// also keys each shape's cached LSF-64 and super vector.
+    pub fit_key: String,
+    /// PCA 625 -> 64 of the LSFs (not whitened).
+    pub pca: Pca,
+    /// The diagonal GMM of the LSF-64.
+    pub gmm: Gmm,
+    /// The kernel PCA of the super vectors as `y = W x + b`, when SV-LSF_kpca50 was fitted.
+    pub kpca: Option<LinearProjection>,
+    /// What the fits used.
+    pub summary: FitSummary,
+    /// The in-sample kernel PCA scores of the fitted shapes (transductive; only in the model
+    /// that made them, not stored).
+    #[serde(skip)]
+    in_sample: Option<Vec<Vec<f32>>>,
+}
+
 impl SvLsf {
-    /// The power- and L2-normalised super vector of every shape, `(pca_dim + 1) * K` values
-    /// each, and what the fits used.
-    pub fn super_vectors(
+    fn svp(&self) -> SuperVectorParams {
+        SuperVectorParams {
+            power: Some(self.params.power),
+            l2: true,
+            ..SuperVectorParams::sv_lsf()
+        }
+    }
+
+    /// The power- and L2-normalised super vector of one mesh under a fitted model, `(pca_dim +
+    /// 1) * K` values, cached with its LSF-64 by content hash and fit.
+    pub fn super_vector(
         &self,
-        shapes: &ShapeSet,
+        model: &SvLsfModel,
+        mesh: &TriMesh,
+        hash: &str,
         ctx: &Context,
-    ) -> Result<(Vec<Vec<f32>>, FitSummary), MethodError> {
+    ) -> Result<Vec<f32>, MethodError> {
+        let key = format!("{hash};{}", model.fit_key);
+        ctx.cached("sv-lsf-sv", &key, || {
+            let f = self.lsf64(&model.pca, &model.fit_key, mesh, hash, ctx)?;
+            supervector::encode(&model.gmm, &f, &self.svp()).map_err(failed("super vector"))
+        })
+    }
+
+    /// The PCA-projected LSF of every SOI of one mesh (cached, 1.3 MB at 5,000 points).
+    fn lsf64(
+        &self,
+        pca: &Pca,
+        fit_key: &str,
+        mesh: &TriMesh,
+        hash: &str,
+        ctx: &Context,
+    ) -> Result<Features, MethodError> {
+        let proj = SparseProjector::new(pca)?;
+        let key = format!("{hash};{fit_key}");
+        ctx.cached("sv-lsf-lsf64", &key, || {
+            shape_lsf_projected(mesh, &self.params.lsf, shape_seed(ctx.seed, hash), &proj)
+                .map_err(MethodError::Failed)
+        })
+    }
+
+    /// The database-level fits (PCA, GMM) on `shapes`, cached (a cached GMM skips the LSF
+    /// pass of its sample).
+    fn fit_pca_gmm(&self, shapes: &ShapeSet, ctx: &Context) -> Result<SvLsfModel, MethodError> {
         let p = &self.params;
         let n = shapes.len();
         if n == 0 {
-            return Ok((
-                Vec::new(),
-                FitSummary {
-                    pca_rows: 0,
-                    gmm_rows: 0,
-                    gmm_k: 0,
-                    log_likelihood: Vec::new(),
-                },
-            ));
+            return Err(MethodError::Failed("sv-lsf: empty database".into()));
         }
         let np = p.lsf.n_points;
         let seeds: Vec<u64> = shapes
@@ -373,7 +425,7 @@ impl SvLsf {
         let q = p.pca_dim.min(LSF_DIM);
 
         // 1. PCA on a sample of SOIs: an SOI's LSF depends only on the shape seed, so the
-        // sampled rows are exactly those the full pass recomputes below.
+        // sampled rows are exactly those the full pass computes when describing.
         let (pca, pca_rows): (Pca, usize) = ctx.cached("sv-lsf-pca", &fit_key, || {
             let per_shape = p.pca_samples.div_ceil(n).clamp(1, np);
             let pca_parts = ctx.per_shape("sv-lsf: PCA sample", shapes, |i, mesh, _| {
@@ -389,42 +441,25 @@ impl SvLsf {
             let pca = Pca::fit(&pca_train, q, false).map_err(failed("PCA fit"))?;
             Ok((pca, pca_train.rows()))
         })?;
-        let sv_key = |hash: &str| format!("{hash};{fit_key}");
-        let cached_gmm: Option<(Gmm, usize)> = ctx.cache.get("sv-lsf-gmm", &fit_key);
-        let all_encoded = cached_gmm.is_some()
-            && shapes
-                .hashes
-                .iter()
-                .all(|h| ctx.cache.contains("sv-lsf-sv", &sv_key(h)));
 
-        // 2. LSF-64 of every SOI (cached per shape, 1.3 MB each), held in memory until encoded
-        // (N x Np x 64 f32: 1.5 GB at 1,200 x 5,000). Skipped when every super vector is cached.
-        let proj = SparseProjector::new(&pca)?;
-        let lsf64_of = |i: usize| -> Result<Features, MethodError> {
-            ctx.cached("sv-lsf-lsf64", &sv_key(&shapes.hashes[i]), || {
-                shape_lsf_projected(&shapes.meshes[i], &p.lsf, seeds[i], &proj).map_err(bad(i))
-            })
-        };
-        let lsf64: Vec<Option<Features>> = if all_encoded {
-            vec![None; n]
-        } else {
-            ctx.per_shape("sv-lsf: LSF", shapes, |i, _, _| lsf64_of(i).map(Some))?
-        };
-
-        // 3. GMM on rows sampled evenly over the shapes.
-        let (gmm, gmm_rows) = match cached_gmm {
+        // 2. The GMM on LSF-64 rows sampled evenly over the shapes (each shape's LSF-64 is
+        // cached for describing).
+        let (gmm, gmm_rows) = match ctx.cache.get::<(Gmm, usize)>("sv-lsf-gmm", &fit_key) {
             Some(g) => g,
             None => {
                 let per_shape = p.gmm_samples.div_ceil(n).clamp(1, np);
-                let mut data = Vec::with_capacity(n * per_shape * q);
-                for (i, f) in lsf64.iter().enumerate() {
-                    let f = f
-                        .as_ref()
-                        .expect("LSF-64 computed when the GMM is not cached");
+                let parts = ctx.per_shape("sv-lsf: LSF", shapes, |i, mesh, hash| {
+                    let f = self
+                        .lsf64(&pca, &fit_key, mesh, hash, ctx)
+                        .map_err(|e| e.at(i))?;
+                    let mut rows = Vec::with_capacity(per_shape * q);
                     for r in pick(f.rows(), per_shape, seeds[i] ^ 0x6e3) {
-                        data.extend_from_slice(f.row(r));
+                        rows.extend_from_slice(f.row(r));
                     }
-                }
+                    Ok(rows)
+                })?;
+                let data: Vec<f32> = parts.concat();
+                drop(parts);
                 let gmm_train = Features::new(data, q).map_err(failed("GMM sample"))?;
                 let gmm_rows = gmm_train.rows();
                 let k = p
@@ -449,42 +484,33 @@ impl SvLsf {
                 (gmm, gmm_rows)
             }
         };
-        let k = gmm.weights.len();
-
-        // 4. Soft super vectors, shape by shape (cached; each shape's LSF-64 is freed once
-        // encoded).
-        let svp = SuperVectorParams {
-            power: Some(p.power),
-            l2: true,
-            ..SuperVectorParams::sv_lsf()
+        let summary = FitSummary {
+            pca_rows,
+            gmm_rows,
+            gmm_k: gmm.weights.len(),
+            log_likelihood: gmm.log_likelihood.clone(),
         };
-        ctx.progress.start_stage("sv-lsf: super vectors", n);
-        let svs: Result<Vec<Vec<f32>>, MethodError> = lsf64
-            .into_par_iter()
-            .enumerate()
-            .map(|(i, f)| {
-                let r = ctx.cached("sv-lsf-sv", &sv_key(&shapes.hashes[i]), || {
-                    // Only when a cached entry went missing after the check above.
-                    let f = match f {
-                        Some(f) => f,
-                        None => lsf64_of(i)?,
-                    };
-                    supervector::encode(&gmm, &f, &svp).map_err(failed("super vector"))
-                });
-                ctx.progress.tick();
-                r
-            })
-            .collect();
-        ctx.progress.finish_stage();
-        Ok((
-            svs?,
-            FitSummary {
-                pca_rows,
-                gmm_rows,
-                gmm_k: k,
-                log_likelihood: gmm.log_likelihood.clone(),
-            },
-        ))
+        Ok(SvLsfModel {
+            fit_key,
+            pca,
+            gmm,
+            kpca: None,
+            summary,
+            in_sample: None,
+        })
+    }
+
+    /// Every shape's super vector under `model`, in parallel, cached.
+    fn super_vectors(
+        &self,
+        model: &SvLsfModel,
+        shapes: &ShapeSet,
+        ctx: &Context,
+    ) -> Result<Vec<Vec<f32>>, MethodError> {
+        ctx.per_shape("sv-lsf: super vectors", shapes, |i, mesh, hash| {
+            self.super_vector(model, mesh, hash, ctx)
+                .map_err(|e| e.at(i))
+        })
     }
 }
 
@@ -522,13 +548,10 @@ impl Family for SvLsf {
         )
     }
 
-    fn compute(
-        &self,
-        shapes: &ShapeSet,
-        wanted: &[&str],
-        ctx: &Context,
-    ) -> Result<Vec<RunResult>, MethodError> {
-        let (svs, fit) = self.super_vectors(shapes, ctx)?;
+    fn fit(&self, shapes: &ShapeSet, wanted: &[&str], ctx: &Context) -> Result<Model, MethodError> {
+        check_wanted(self, wanted)?;
+        let mut state = self.fit_pca_gmm(shapes, ctx)?;
+        let fit = &state.summary;
         let mut notes = vec![format!(
             "PCA fitted on {} LSF rows; GMM K = {} (asked {}) on {} LSF-64 rows",
             fit.pca_rows, fit.gmm_k, self.params.gmm_k, fit.gmm_rows
@@ -539,41 +562,131 @@ impl Family for SvLsf {
                 fit.log_likelihood.len()
             ));
         }
-        let mut out = Vec::new();
+        let mut kpca_note = None;
         if wanted.contains(&RUN_KPCA) {
+            let svs = self.super_vectors(&state, shapes, ctx)?;
             let n = svs.len();
             let q = self.params.kpca_dim.min(n.saturating_sub(1));
-            let descriptors = if q == 0 {
-                vec![Vec::new(); n]
+            if q < self.params.kpca_dim {
+                kpca_note = Some(format!("KPCA dimension capped at N - 1 = {q}"));
+            }
+            if q == 0 {
+                state.kpca = Some(LinearProjection {
+                    dim: svs.first().map_or(0, Vec::len),
+                    weights: Vec::new(),
+                    offset: Vec::new(),
+                });
+                state.in_sample = Some(vec![Vec::new(); n]);
             } else {
                 let x = Features::from_rows(&svs).map_err(failed("KPCA input"))?;
-                let y = ctx
+                drop(svs);
+                let (proj, y) = ctx
                     .one_step("sv-lsf: KPCA", || {
-                        KernelPca::fit(&x, q, Kernel::Linear).and_then(|k| k.transform(&x))
+                        let k = KernelPca::fit(&x, q, Kernel::Linear)?;
+                        Ok::<_, nonrigid_encode::EncodeError>((
+                            k.linear_projection()?,
+                            k.transform(&x)?,
+                        ))
                     })
                     .map_err(failed("KPCA"))?;
-                y.iter_rows().map(|r| r.to_vec()).collect()
-            };
-            let mut kn = notes.clone();
-            if q < self.params.kpca_dim {
-                kn.push(format!("KPCA dimension capped at N - 1 = {q}"));
+                state.kpca = Some(proj);
+                state.in_sample = Some(y.iter_rows().map(|r| r.to_vec()).collect());
             }
-            out.push((RUN_KPCA, descriptors, kn));
         }
-        if wanted.contains(&RUN_SV) {
-            out.push((RUN_SV, svs, notes));
+        let mut model = Model::new(self, wanted, ctx, shapes.hashes.clone(), notes, state);
+        if let Some(note) = kpca_note {
+            model.note_run(RUN_KPCA, note);
         }
-        // Runs in the family's order.
-        out.sort_by_key(|(name, _, _)| RUNS.iter().position(|r| r == name));
-        Ok(out
+        Ok(model)
+    }
+
+    fn describe_stage(&self) -> String {
+        "sv-lsf: super vectors".into()
+    }
+
+    /// The super vector, and for SV-LSF_kpca50 its out-of-sample projection by the folded
+    /// kernel PCA.
+    fn describe(
+        &self,
+        model: &Model,
+        mesh: &TriMesh,
+        hash: &str,
+        ctx: &Context,
+    ) -> Result<Description, MethodError> {
+        let state: &SvLsfModel = model.state()?;
+        let sv = self.super_vector(state, mesh, hash, ctx)?;
+        model
+            .runs()
+            .iter()
+            .map(|run| {
+                if run == RUN_KPCA {
+                    let proj = state.kpca.as_ref().ok_or_else(|| {
+                        MethodError::Failed("the SV-LSF model has no kernel PCA".into())
+                    })?;
+                    if proj.n_components() == 0 {
+                        return Ok(Vec::new());
+                    }
+                    proj.transform_row(&sv).map_err(failed("KPCA projection"))
+                } else {
+                    Ok(sv.clone())
+                }
+            })
+            .collect::<Result<Vec<_>, _>>()
+            .map(Description::from)
+    }
+
+    /// Transductive: SV-LSF_kpca50's descriptors of the shapes the model was fitted on are
+    /// their in-sample kernel PCA scores (as the participants computed them); any other shape
+    /// set, or a model read back from disk, is projected out of sample by [`Family::describe`]
+    /// (the two agree to rounding, tested).
+    fn describe_all(
+        &self,
+        model: &Model,
+        shapes: &ShapeSet,
+        ctx: &Context,
+    ) -> Result<Vec<Description>, MethodError> {
+        let state: &SvLsfModel = model.state()?;
+        let in_sample = state
+            .in_sample
+            .as_ref()
+            .filter(|_| model.header.fitted_on == shapes.hashes);
+        let Some(scores) = in_sample else {
+            return ctx.per_shape(&self.describe_stage(), shapes, |i, mesh, hash| {
+                self.describe(model, mesh, hash, ctx).map_err(|e| e.at(i))
+            });
+        };
+        let svs = self.super_vectors(state, shapes, ctx)?;
+        Ok(svs
             .into_iter()
-            .map(|(name, descriptors, notes)| RunResult {
-                name: name.to_string(),
-                descriptors,
-                dissimilarity: cosine(),
-                notes,
+            .zip(scores)
+            .map(|(sv, score)| {
+                model
+                    .runs()
+                    .iter()
+                    .map(|run| {
+                        if run == RUN_KPCA {
+                            score.clone()
+                        } else {
+                            sv.clone()
+                        }
+                    })
+                    .collect::<Vec<_>>()
+                    .into()
             })
             .collect())
+    }
+
+    fn dissimilarity(&self, model: &Model, run: &str) -> Result<Dissimilarity, MethodError> {
+        model.run_index(run)?;
+        Ok(cosine())
+    }
+
+    fn standard_distance(&self, _: &Model, _: &str) -> Option<Distance> {
+        Some(Distance::Cosine)
+    }
+
+    fn decode_state(&self, bytes: &[u8]) -> Result<Arc<dyn ModelState>, MethodError> {
+        decode_state::<SvLsfModel>(bytes)
     }
 }
 
