@@ -156,7 +156,7 @@ impl Edge {
 
     #[inline(always)]
     fn covers(&self, w: f64) -> bool {
-        w > 0.0 || (w == 0.0 && self.top_left)
+        (w > 0.0) | ((w == 0.0) & self.top_left)
     }
 }
 
@@ -164,6 +164,7 @@ impl Edge {
 /// `(column + 0.5, row + 0.5)` the screen-space triangle `tri` covers under the top-left rule;
 /// `weights` are the centre's barycentric coordinates with respect to `tri`'s corners in the
 /// order given. Either winding is accepted; degenerate or non-finite triangles cover nothing.
+#[inline]
 pub fn for_each_covered_pixel(
     tri: [[f64; 2]; 3],
     width: u32,
@@ -196,33 +197,23 @@ pub fn for_each_covered_pixel(
     if x0 > x1 || y0 > y1 {
         return;
     }
-    // Edge k is opposite corner k, so its value is corner k's unnormalised weight.
+    // Edge k is opposite corner k, so its value is corner k's unnormalised weight; the three
+    // values sum to the doubled area (up to rounding).
     let edges = [Edge::new(b, c), Edge::new(c, a), Edge::new(a, b)];
+    let inv_area = 1.0 / area.abs();
     for row in y0..=y1 {
         let sy = row as f64 + 0.5;
         for col in x0..=x1 {
             let s = [col as f64 + 0.5, sy];
-            let w0 = edges[0].eval(s);
-            if !edges[0].covers(w0) {
-                continue;
-            }
-            let w1 = edges[1].eval(s);
-            if !edges[1].covers(w1) {
-                continue;
-            }
-            let w2 = edges[2].eval(s);
-            if !edges[2].covers(w2) {
-                continue;
-            }
-            let sum = w0 + w1 + w2;
-            // Only a triangle degenerate in rounding has all three weights zero.
-            if sum <= 0.0 || sum.is_nan() {
+            let (w0, w1, w2) = (edges[0].eval(s), edges[1].eval(s), edges[2].eval(s));
+            // Non-short-circuit `&`: one well-predicted branch instead of three per centre.
+            if !(edges[0].covers(w0) & edges[1].covers(w1) & edges[2].covers(w2)) {
                 continue;
             }
             let mut weights = [0.0; 3];
-            weights[order[0]] = w0 / sum;
-            weights[order[1]] = w1 / sum;
-            weights[order[2]] = w2 / sum;
+            weights[order[0]] = w0 * inv_area;
+            weights[order[1]] = w1 * inv_area;
+            weights[order[2]] = w2 * inv_area;
             visit(col as u32, row as u32, weights);
         }
     }
