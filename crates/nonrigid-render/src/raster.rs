@@ -17,15 +17,15 @@
 //! precision for vertices far outside the image.
 //!
 //! Depth is the camera-space `z` (see [`crate::camera`]). Orthographic depth is affine in screen
-//! space and interpolated with the screen barycentric weights `l_i = E_i / sum E`. Under a
-//! perspective projection `1/z` is affine in screen space, so depth is `1 / sum(l_i / z_i)` and
-//! any attribute `u` (the face barycentrics here) is `z * sum(l_i u_i / z_i)`: perspective-correct
-//! interpolation (P. Heckbert and H. Moreton, "Interpolation for polygon texture mapping and
-//! shading", 1991). Perspective triangles are clipped against the near plane
-//! (Sutherland-Hodgman) in camera space before projection, intersection points computed from the
-//! edge's endpoints in vertex-index order so neighbours agree. The z-test keeps the strictly
-//! nearest sample; on an exact tie the face drawn first (lower index) wins, so output is
-//! deterministic.
+//! space and interpolated with the screen barycentric weights `l_i = E_i / (2 area)` (the three
+//! edge values sum to twice the screen area). Under a perspective projection `1/z` is affine in
+//! screen space, so depth is `1 / sum(l_i / z_i)` and any attribute `u` (the face barycentrics
+//! here) is `z * sum(l_i u_i / z_i)`: perspective-correct interpolation (P. Heckbert and
+//! H. Moreton, "Interpolation for polygon texture mapping and shading", 1991). Perspective
+//! triangles are clipped against the near plane (Sutherland-Hodgman) in camera space before
+//! projection, intersection points computed from the edge's endpoints in vertex-index order so
+//! neighbours agree. The z-test keeps the strictly nearest sample; on an exact tie the face drawn
+//! first (lower index) wins, so output is deterministic.
 //!
 //! Hand-written: the crates that rasterise (`tiny-skia`, `raqote`) are 2-D vector renderers
 //! without a z-buffer or barycentrics, and a GPU API is not available to a batch job or CI.
