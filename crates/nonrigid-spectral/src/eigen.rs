@@ -60,6 +60,16 @@
 //! given seed, so equal input and seed give equal bytes (given the same thread count, since parallel
 //! matrix products sum in a thread-dependent order).
 //!
+//! # Robustness
+//! [`robust_eigenpairs`] (and the cached [`robust_eigenpairs_cached`] and [`eigenpairs_cached`])
+//! solve on the operator of [`laplacian::robust_operator`]: the cotangent one, bit for bit, on
+//! clean meshes, the mollified intrinsic Delaunay one when a face makes the cotangent operator
+//! indefinite or its Cholesky fails; the kind is returned and named in the warnings. When the
+//! iteration runs out of restarts (or stalls on both operator powers), the best Ritz pairs of the
+//! last basis are returned instead of an error, with their true residuals, and a warning starting
+//! "not converged" ([`EigenPairs::num_converged`] counts the good ones), so one hard mesh does not
+//! stop a run.
+//!
 //! Hand-written because no Rust crate solves the generalized shift-invert problem over a sparse
 //! factorisation (faer has dense eigensolvers and sparse factorisations, not sparse eigensolvers).
 //!
@@ -92,6 +102,7 @@
 //! reached 1e-8; delaying only before convergence saved nothing measurable.
 
 use crate::interleaved_llt::InterleavedLlt;
+use crate::laplacian::{self, OperatorKind};
 use crate::{LaplaceBeltrami, SpectralError};
 use faer::dyn_stack::{MemBuffer, MemStack};
 use faer::linalg::matmul::matmul;
@@ -221,6 +232,12 @@ impl EigenPairs {
             .for_each(|x| *x = f64::from(*x as f32));
     }
 
+    /// How many pairs have a true residual within `tol` (all of them unless the solver gave
+    /// up; see the "not converged" entry of [`EigenPairs::warnings`]).
+    pub fn num_converged(&self, tol: f64) -> usize {
+        self.residuals.iter().filter(|&&r| r <= tol).count()
+    }
+
     /// Number of pairs.
     pub fn k(&self) -> usize {
         self.values.len()
@@ -303,37 +320,133 @@ pub fn smallest_eigenpairs(
         power: resolve_power(opts.power, sigma, k, lb.total_area()),
         ..opts.clone()
     };
-    let mut p = match lanczos(lb, k, sigma, b, m_max, &resolved) {
-        // The squared operator stalled (its Ritz vectors can stop short of a tight tolerance on
-        // some meshes): plain shift-invert, which does not.
-        Err(SpectralError::NotConverged { .. }) if resolved.power > 1 => {
+    let first = match lanczos(lb, k, sigma, b, m_max, &resolved) {
+        Err(SpectralError::NotConverged { .. }) if resolved.power > 1 => None,
+        other => Some(other?),
+    };
+    let mut p = match first {
+        Some(p) if p.num_converged(opts.tol) >= k || resolved.power <= 1 => p,
+        first => {
+            // The squared operator stalled (its Ritz vectors can stop short of a tight tolerance on
+            // some meshes): plain shift-invert, which does not; the better of the two is kept.
             let plain = EigenOptions {
                 power: 1,
                 ..resolved
             };
-            lanczos(lb, k, sigma, b, m_max, &plain)?
+            let second = lanczos(lb, k, sigma, b, m_max, &plain)?;
+            match first {
+                Some(first)
+                    if (first.num_converged(opts.tol), -first.max_residual)
+                        > (second.num_converged(opts.tol), -second.max_residual) =>
+                {
+                    first
+                }
+                _ => second,
+            }
         }
-        other => other?,
     };
+    let converged = p.num_converged(opts.tol);
+    if converged < k {
+        p.warnings.push(format!(
+            "not converged: {converged} of {k} pairs within tol {:e} after {} restarts (largest residual {:e}); the best pairs found are returned",
+            opts.tol, p.restarts, p.max_residual
+        ));
+    }
     p.warnings.extend(warnings);
     Ok(p)
 }
 
-/// Eigenpairs from the cache, or computed (cotangent operator) and stored. The key is the mesh's
-/// content hash plus the options. The vectors come back at f32 precision either way (see
-/// [`EigenPairs::round_vectors_to_f32`]), so a cold and a warm run agree.
+/// Eigenpairs from the cache, or computed and stored, on the operator [`robust_eigenpairs`]
+/// chooses: see [`robust_eigenpairs_cached`] (this drops the kind, which the pairs' warnings
+/// still name when it is not the cotangent one).
 pub fn eigenpairs_cached(
     mesh: &TriMesh,
     opts: &EigenOptions,
     cache: &DiskCache,
 ) -> Result<EigenPairs, SpectralError> {
-    let key = format!("{}|cotangent|{}", mesh.content_hash(), opts.cache_key());
-    cache.get_or_compute("eigen", &key, || {
-        let lb = crate::laplacian::cotangent(mesh)?;
-        let mut p = smallest_eigenpairs(&lb, opts)?;
-        p.round_vectors_to_f32();
-        Ok(p)
-    })
+    Ok(robust_eigenpairs_cached(mesh, opts, cache)?.0)
+}
+
+/// The warning [`robust_eigenpairs`] adds when it did not use the cotangent operator.
+fn robust_warning(reason: &str) -> String {
+    format!(
+        "operator: {} instead of cotangent ({reason})",
+        OperatorKind::RobustIntrinsicDelaunay
+    )
+}
+
+/// The `k` smallest eigenpairs of `mesh` on a positive semi-definite operator, never stopped by
+/// a bad triangle: the cotangent operator when [`laplacian::cotangent_hazard`] finds nothing
+/// (then exactly [`smallest_eigenpairs`] of [`laplacian::cotangent`]), else, or when the
+/// Cholesky factorisation of the cotangent `L - sigma M` fails anyway, the mollified intrinsic
+/// Delaunay operator [`laplacian::robust_intrinsic_delaunay`]. Returns the kind used; for the
+/// robust one, [`EigenPairs::warnings`] starts with a line saying why.
+pub fn robust_eigenpairs(
+    mesh: &TriMesh,
+    opts: &EigenOptions,
+) -> Result<(EigenPairs, OperatorKind), SpectralError> {
+    let reason = match laplacian::cotangent_hazard(mesh)? {
+        None => match smallest_eigenpairs(&laplacian::cotangent(mesh)?, opts) {
+            Ok(p) => return Ok((p, OperatorKind::Cotangent)),
+            Err(SpectralError::Factorization { sigma, reason }) => {
+                format!("Cholesky of the cotangent L - sigma M failed at sigma = {sigma}: {reason}")
+            }
+            Err(e) => return Err(e),
+        },
+        Some(reason) => reason,
+    };
+    let lb = laplacian::robust_intrinsic_delaunay(mesh, laplacian::MOLLIFY_FACTOR)?;
+    let mut p = smallest_eigenpairs(&lb, opts)?;
+    p.warnings.insert(0, robust_warning(&reason));
+    Ok((p, OperatorKind::RobustIntrinsicDelaunay))
+}
+
+/// [`robust_eigenpairs`] through the cache. A mesh that passes the cotangent test is stored under
+/// the same key as before this choice existed (content hash, `cotangent`, the options), so
+/// earlier entries stay valid; a robust result is stored under a key naming
+/// [`OperatorKind::RobustIntrinsicDelaunay`] and [`laplacian::MOLLIFY_FACTOR`]. The vectors come
+/// back at f32 precision either way (see [`EigenPairs::round_vectors_to_f32`]), so a cold and a
+/// warm run agree.
+pub fn robust_eigenpairs_cached(
+    mesh: &TriMesh,
+    opts: &EigenOptions,
+    cache: &DiskCache,
+) -> Result<(EigenPairs, OperatorKind), SpectralError> {
+    let hash = mesh.content_hash();
+    let robust_key = format!(
+        "{hash}|{}-{:e}|{}",
+        OperatorKind::RobustIntrinsicDelaunay,
+        laplacian::MOLLIFY_FACTOR,
+        opts.cache_key()
+    );
+    let robust = |reason: String| -> Result<(EigenPairs, OperatorKind), SpectralError> {
+        let p = cache.get_or_compute("eigen", &robust_key, || {
+            let lb = laplacian::robust_intrinsic_delaunay(mesh, laplacian::MOLLIFY_FACTOR)?;
+            let mut p = smallest_eigenpairs(&lb, opts)?;
+            p.warnings.insert(0, robust_warning(&reason));
+            p.round_vectors_to_f32();
+            Ok::<_, SpectralError>(p)
+        })?;
+        Ok((p, OperatorKind::RobustIntrinsicDelaunay))
+    };
+    if let Some(reason) = laplacian::cotangent_hazard(mesh)? {
+        return robust(reason);
+    }
+    let key = format!("{hash}|cotangent|{}", opts.cache_key());
+    if let Some(p) = cache.get::<EigenPairs>("eigen", &key) {
+        return Ok((p, OperatorKind::Cotangent));
+    }
+    match smallest_eigenpairs(&laplacian::cotangent(mesh)?, opts) {
+        Ok(mut p) => {
+            p.round_vectors_to_f32();
+            cache.put("eigen", &key, &p)?;
+            Ok((p, OperatorKind::Cotangent))
+        }
+        Err(SpectralError::Factorization { sigma, reason }) => robust(format!(
+            "Cholesky of the cotangent L - sigma M failed at sigma = {sigma}: {reason}"
+        )),
+        Err(e) => Err(e),
+    }
 }
 
 /// The default shift for `k` pairs on a surface of area `area`: `-lambda_k / 20` with Weyl's
@@ -1103,26 +1216,9 @@ fn lanczos(
                 }
                 let stalled = operator_power(opts) > 1 && stalls >= 2;
                 if restarts > opts.max_restarts || stalled {
-                    let (_, _, _, res) = ritz(
-                        &basis,
-                        &h,
-                        known,
-                        b,
-                        k,
-                        sigma,
-                        lb,
-                        l1,
-                        Some(operator_power(opts)),
+                    return best_unconverged(
+                        lb, &basis, &h, known, b, k, sigma, l1, opts, restarts,
                     );
-                    let res = res.unwrap_or_default();
-                    let max_residual = res.iter().fold(0.0, |a: f64, &b| a.max(b));
-                    return Err(SpectralError::NotConverged {
-                        converged: res.iter().filter(|&&r| r <= opts.tol).count(),
-                        wanted: k,
-                        tol: opts.tol,
-                        restarts,
-                        max_residual,
-                    });
                 }
                 known = keep;
                 kept = keep;
@@ -1130,6 +1226,50 @@ fn lanczos(
             }
         }
     }
+}
+
+/// The best pairs of the basis when the iteration gives up: Rayleigh-Ritz on `V[:, 0..known]`,
+/// the first `k` Ritz pairs with their true residuals, packaged like a converged result (the
+/// caller sees the shortfall through [`EigenPairs::num_converged`] and adds the warning). An
+/// error only when the Ritz values themselves are unusable (a non-positive `theta`).
+#[allow(clippy::too_many_arguments)]
+fn best_unconverged(
+    lb: &LaplaceBeltrami,
+    basis: &Basis<'_>,
+    h: &Mat<f64>,
+    known: usize,
+    b: usize,
+    k: usize,
+    sigma: f64,
+    l1: f64,
+    opts: &EigenOptions,
+    restarts: usize,
+) -> Result<EigenPairs, SpectralError> {
+    let power = operator_power(opts);
+    let (theta, y, _, _) = ritz(basis, h, known, b, k, sigma, lb, l1, None);
+    let usable = theta.len() >= k && theta[..k].iter().all(|&t| t > 0.0 && t.is_finite());
+    if !usable {
+        return Err(SpectralError::NotConverged {
+            converged: 0,
+            wanted: k,
+            tol: opts.tol,
+            restarts,
+            max_residual: f64::INFINITY,
+        });
+    }
+    let x = ritz_vectors(basis, &y, known, k);
+    let values = ritz_lambdas(&theta, k, sigma, power);
+    let residuals = true_residuals(lb, x.as_ref(), &values, l1);
+    Ok(finish(
+        Done {
+            values,
+            x,
+            residuals,
+        },
+        lb,
+        sigma,
+        restarts,
+    ))
 }
 
 /// Blocks the basis may grow past `m_max` when a restart finds only a few pairs just short of

@@ -14,6 +14,12 @@
 //!   the final shift removes; on the lowest non-constant mode it changes the solution by a
 //!   relative `eps / lambda_1` (estimated `1e-6` on a 10K-vertex mesh).
 //!
+//! On a mesh where the cotangent operator is unsafe (zero-area faces, needles; see
+//! [`crate::laplacian::cotangent_hazard`]) or a factorisation fails, the same steps run on the
+//! mollified intrinsic Delaunay triangulation of [`crate::laplacian::robust_intrinsic_delaunay`],
+//! with gradients and divergence on its intrinsic triangles, each laid out in the plane from its
+//! three side lengths (Sharp and Crane 2020, section 5, do the same).
+//!
 //! Per block of sources (one dense right-hand side, vertex-major, solved in place by faer's
 //! multi-column triangular solves; blocks in parallel over rayon):
 //! 1. `(M + t L) u = delta_s` (Algorithm 1, step I, `u_0` the Kronecker delta);
@@ -39,7 +45,7 @@
 //! rest the per-face gradient and divergence. Blocks of 16 sources measured faster than 32-256 (the
 //! `n x 16` right-hand side stays in cache).
 
-use crate::laplacian;
+use crate::laplacian::{self, OperatorKind};
 use crate::SpectralError;
 use faer::dyn_stack::{MemBuffer, MemStack};
 use faer::sparse::linalg::cholesky::{LltRef, SymbolicCholesky};
@@ -59,11 +65,12 @@ struct Factor {
 }
 
 impl Factor {
-    fn new(k: SparseColMatRef<'_, usize, f64>, what: &str) -> Result<Self, SpectralError> {
+    /// Factors `k`; the error is faer's, prefixed with `what`.
+    fn new(k: SparseColMatRef<'_, usize, f64>, what: &str) -> Result<Self, String> {
         // faer picks simplicial for these meshes; forcing supernodal measured no faster.
         // Sequential: SNU calls this from a per-mesh parallel loop already.
         let (symbolic, values) = crate::eigen::llt_factor(k, Par::Seq, Default::default())
-            .map_err(|e| SpectralError::InvalidMesh(format!("sparse Cholesky of {what}: {e}")))?;
+            .map_err(|e| format!("sparse Cholesky of {what}: {e}"))?;
         Ok(Factor { symbolic, values })
     }
 
@@ -115,6 +122,17 @@ pub struct HeatGeodesics {
     /// Connected component of each vertex.
     component: Vec<u32>,
     block: usize,
+    /// The operator used and why (see [`HeatGeodesics::operator_kind`]).
+    operator: OperatorKind,
+    reason: Option<String>,
+}
+
+/// An operator with the faces its gradients live on.
+struct Parts {
+    lb: laplacian::LaplaceBeltrami,
+    faces: Vec<[u32; 3]>,
+    grad: Vec<[[f64; 3]; 3]>,
+    div: Vec<[[f64; 3]; 3]>,
 }
 
 impl std::fmt::Debug for HeatGeodesics {
@@ -123,19 +141,47 @@ impl std::fmt::Debug for HeatGeodesics {
             .field("n", &self.n)
             .field("t", &self.t)
             .field("block", &self.block)
+            .field("operator", &self.operator)
             .finish_non_exhaustive()
     }
 }
 
 impl HeatGeodesics {
-    /// Builds the operators and factors `M + t L` and `L + eps M` for `mesh`.
+    /// Builds the operators and factors `M + t L` and `L + eps M` for `mesh`, on the operator
+    /// [`laplacian::robust_operator`] would choose: the cotangent one with the extrinsic
+    /// gradients when [`laplacian::cotangent_hazard`] finds nothing and both factorisations
+    /// succeed, else the mollified intrinsic Delaunay triangulation of
+    /// [`laplacian::robust_intrinsic_delaunay`] with gradients and divergence on its intrinsic
+    /// triangles (each laid out in the plane from its side lengths), as Sharp and Crane (2020,
+    /// section 5) use it for the heat method. [`HeatGeodesics::operator_kind`] says which.
     ///
     /// Errors as [`laplacian::cotangent`] (no triangles, non-finite coordinates, an unreferenced
-    /// vertex, zero area) or when a factorisation fails.
+    /// vertex, zero area) or when a factorisation of the robust operator fails.
     pub fn new(mesh: &TriMesh) -> Result<Self, SpectralError> {
+        let reason = match laplacian::cotangent_hazard(mesh)? {
+            None => match Self::cotangent_based(mesh)? {
+                Ok(hg) => return Ok(hg),
+                Err(failed) => failed,
+            },
+            Some(reason) => reason,
+        };
+        Self::robust(mesh, reason)
+    }
+
+    /// Which operator [`HeatGeodesics::new`] used.
+    pub fn operator_kind(&self) -> OperatorKind {
+        self.operator
+    }
+
+    /// Why the robust operator was used (`None` for the cotangent one).
+    pub fn operator_reason(&self) -> Option<&str> {
+        self.reason.as_deref()
+    }
+
+    /// The cotangent operator with extrinsic gradients; `Ok(Err(message))` when a factorisation
+    /// fails (the caller then goes robust).
+    fn cotangent_based(mesh: &TriMesh) -> Result<Result<Self, String>, SpectralError> {
         let lb = laplacian::cotangent(mesh)?;
-        let n = lb.n();
-        let (mut sum_len, mut edges) = (0.0, 0usize);
         let mut grad = Vec::with_capacity(mesh.num_faces());
         let mut div = Vec::with_capacity(mesh.num_faces());
         for f in 0..mesh.num_faces() {
@@ -146,8 +192,6 @@ impl HeatGeodesics {
             let mut w = [[0.0; 3]; 3];
             for i in 0..3 {
                 let e = sub(p[(i + 2) % 3], p[(i + 1) % 3]);
-                sum_len += norm(e);
-                edges += 1;
                 // A degenerate face has no gradient; it contributes nothing.
                 if twice_area > 0.0 && twice_area.is_finite() {
                     let nrm = c.map(|x| x / twice_area);
@@ -159,7 +203,79 @@ impl HeatGeodesics {
             grad.push(g);
             div.push(w);
         }
+        let parts = Parts {
+            lb,
+            faces: mesh.triangles.clone(),
+            grad,
+            div,
+        };
+        Self::assemble(mesh, parts, OperatorKind::Cotangent, None)
+    }
+
+    /// The mollified intrinsic Delaunay operator with intrinsic gradients.
+    fn robust(mesh: &TriMesh, reason: String) -> Result<Self, SpectralError> {
+        let tri = laplacian::robust_triangulation(mesh, laplacian::MOLLIFY_FACTOR)?;
+        let mut grad = Vec::with_capacity(tri.faces.len());
+        let mut div = Vec::with_capacity(tri.faces.len());
+        for (sides, &area) in tri.sides.iter().zip(&tri.areas) {
+            // Corners 0, 1, 2 at (0, 0), (l2, 0) and above the axis, counter-clockwise.
+            let [l0, l1, l2] = *sides;
+            let mut g = [[0.0; 3]; 3];
+            let mut w = [[0.0; 3]; 3];
+            if area > 0.0 && area.is_finite() && l2 > 0.0 {
+                let x = (l1 * l1 - l0 * l0 + l2 * l2) / (2.0 * l2);
+                let q = [[0.0, 0.0], [l2, 0.0], [x, 2.0 * area / l2]];
+                for i in 0..3 {
+                    let (a, b) = (q[(i + 1) % 3], q[(i + 2) % 3]);
+                    let e = [b[0] - a[0], b[1] - a[1]];
+                    // N x e with N the +z normal of the layout.
+                    let r = [-e[1], e[0], 0.0];
+                    g[i] = r.map(|x| x / (2.0 * area));
+                    w[i] = r.map(|x| 0.5 * x);
+                }
+            }
+            grad.push(g);
+            div.push(w);
+        }
+        let parts = Parts {
+            lb: tri.lb,
+            faces: tri.faces.iter().map(|t| t.map(|v| v as u32)).collect(),
+            grad,
+            div,
+        };
+        Self::assemble(
+            mesh,
+            parts,
+            OperatorKind::RobustIntrinsicDelaunay,
+            Some(reason),
+        )?
+        .map_err(SpectralError::InvalidMesh)
+    }
+
+    /// Time step, both factorisations and components; `Ok(Err(message))` when a factorisation
+    /// fails.
+    fn assemble(
+        mesh: &TriMesh,
+        parts: Parts,
+        operator: OperatorKind,
+        reason: Option<String>,
+    ) -> Result<Result<Self, String>, SpectralError> {
+        let Parts {
+            lb,
+            faces,
+            grad,
+            div,
+        } = parts;
+        let n = lb.n();
         // Each face's three sides: on a closed mesh every edge twice, so exactly the mean.
+        let (mut sum_len, mut edges) = (0.0, 0usize);
+        for f in 0..mesh.num_faces() {
+            let p = mesh.corners(f);
+            for i in 0..3 {
+                sum_len += norm(sub(p[(i + 2) % 3], p[(i + 1) % 3]));
+                edges += 1;
+            }
+        }
         let h = sum_len / edges as f64;
         if !(h > 0.0) || !h.is_finite() {
             return Err(SpectralError::InvalidMesh(format!(
@@ -167,7 +283,10 @@ impl HeatGeodesics {
             )));
         }
         let t = h * h;
-        let heat = Factor::new(combine(&lb.stiffness, &lb.mass, t, 1.0).as_ref(), "M + tL")?;
+        let heat = match Factor::new(combine(&lb.stiffness, &lb.mass, t, 1.0).as_ref(), "M + tL") {
+            Ok(f) => f,
+            Err(e) => return Ok(Err(e)),
+        };
         let trace_l: f64 = {
             let s = lb.stiffness.symbolic();
             let (cp, ri) = (s.col_ptr(), s.row_idx());
@@ -178,10 +297,13 @@ impl HeatGeodesics {
                 .sum()
         };
         let eps = 1e-10 * trace_l / lb.total_area();
-        let poisson = Factor::new(
+        let poisson = match Factor::new(
             combine(&lb.stiffness, &lb.mass, 1.0, eps).as_ref(),
             "L + eps M",
-        )?;
+        ) {
+            Ok(f) => f,
+            Err(e) => return Ok(Err(e)),
+        };
         let comps = nonrigid_mesh::topology::Topology::new(mesh).components();
         let mut component = vec![0u32; n];
         for (t, &c) in mesh.triangles.iter().zip(&comps.face_labels) {
@@ -189,17 +311,19 @@ impl HeatGeodesics {
                 component[v as usize] = c;
             }
         }
-        Ok(HeatGeodesics {
+        Ok(Ok(HeatGeodesics {
             n,
             t,
             heat,
             poisson,
-            faces: mesh.triangles.clone(),
+            faces,
             grad,
             div,
             component,
             block: DEFAULT_BLOCK,
-        })
+            operator,
+            reason,
+        }))
     }
 
     /// Sets how many sources share one dense right-hand side (at least 1).

@@ -12,7 +12,8 @@
 //! assert_eq!(hks.len(), mesh.num_vertices() * 100);
 //! ```
 //!
-//! Modules: [`laplacian`] (cotangent stiffness, lumped and FEM mass, intrinsic Delaunay),
+//! Modules: [`laplacian`] (cotangent stiffness, lumped and FEM mass, intrinsic Delaunay, and the
+//! mollified intrinsic Delaunay operator chosen automatically for degenerate meshes),
 //! [`eigen`] (hand-written block shift-invert Lanczos, dense fallback, disk cache) and
 //! [`signatures`].
 
@@ -29,4 +30,4 @@ pub mod signatures;
 
 pub use eigen::{EigenOptions, EigenPairs};
 pub use error::SpectralError;
-pub use laplacian::LaplaceBeltrami;
+pub use laplacian::{LaplaceBeltrami, OperatorKind};

@@ -1,0 +1,72 @@
+//! Times the eigensolver on the meshes of `tests/hard_meshes` (coiled spring, zero-area faces,
+//! needles, noisy sphere, non-manifold book) and prints the operator chosen, the restarts, the
+//! converged count and the largest residual.
+//!
+//! ```text
+//! cargo run --release -p nonrigid-spectral --example bench_hard_meshes -- [--k 300] [--case spring]
+//! ```
+
+#[path = "../tests/hard_meshes/mod.rs"]
+mod hard_meshes;
+
+use nonrigid_spectral::eigen::{smallest_eigenpairs, EigenOptions};
+use nonrigid_spectral::laplacian::cotangent;
+use std::time::Instant;
+
+fn main() {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    let mut k = 300;
+    let mut case = "spring".to_string();
+    let mut helix: Vec<f64> = Vec::new();
+    let mut opts = EigenOptions::default();
+    let mut i = 0;
+    while i < args.len() {
+        let v = args.get(i + 1).cloned().unwrap_or_default();
+        match args[i].as_str() {
+            "--k" => k = v.parse().expect("--k"),
+            "--case" => case = v,
+            "--block" => opts.block_size = v.parse().expect("--block"),
+            "--basis" => opts.max_basis = v.parse().expect("--basis"),
+            "--power" => opts.power = v.parse().expect("--power"),
+            "--sigma" => opts.sigma = Some(v.parse().expect("--sigma")),
+            "--helix" => {
+                helix = v.split(',').map(|x| x.parse().expect("--helix")).collect();
+                case = "helix".into();
+            }
+            other => panic!("unknown argument {other}"),
+        }
+        i += 2;
+    }
+    let mesh = match case.as_str() {
+        "spring" => hard_meshes::spring(),
+        "helix" => hard_meshes::helix_tube(
+            helix[0] as usize,
+            helix[1] as usize,
+            helix[2],
+            helix[3],
+            helix[4],
+            helix[5],
+        ),
+        "zero-area" => hard_meshes::sphere_with_zero_area_faces(5),
+        "needles" => hard_meshes::sphere_with_needles(),
+        "noisy" => hard_meshes::noisy_sphere(1e-9),
+        "book" => hard_meshes::book(5, 20, 40),
+        other => panic!("unknown case {other}"),
+    };
+    println!(
+        "{case}: {} vertices, {} faces",
+        mesh.num_vertices(),
+        mesh.num_faces()
+    );
+    let lb = cotangent(&mesh).expect("laplacian");
+    let t = Instant::now();
+    let r = smallest_eigenpairs(&lb, &EigenOptions { k, ..opts });
+    let secs = t.elapsed().as_secs_f64();
+    match r {
+        Ok(p) => println!(
+            "k={k}: {secs:.3} s, method {}, restarts {}, max residual {:.2e}, lambda 1..k {:.4e} .. {:.4e}",
+            p.method, p.restarts, p.max_residual, p.values[0], p.values[p.k() - 1]
+        ),
+        Err(e) => println!("k={k}: {secs:.3} s, error: {e}"),
+    }
+}
