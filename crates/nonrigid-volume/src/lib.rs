@@ -1,0 +1,26 @@
+//! Voxel grids of triangle meshes, for the volumetric shape descriptors (HAPT, SPH): a
+//! [`VoxelGrid`] type, inside/outside classification of voxel centres by the generalised
+//! winding number (fast, by a hierarchy), exact ball convolutions, and the enclosed volume by
+//! the divergence theorem.
+//!
+//! ```
+//! use nonrigid_mesh::primitives::icosphere;
+//! use nonrigid_volume::{enclosed_volume, inside_volume, winding_grid};
+//! let sphere = icosphere(3);
+//! let exact = enclosed_volume(&sphere);
+//! assert!((exact / (4.0 / 3.0 * std::f64::consts::PI) - 1.0).abs() < 0.01);
+//! let grid = winding_grid(&sphere, 0.1, 1).unwrap();
+//! assert!((inside_volume(&grid) / exact - 1.0).abs() < 0.03);
+//! ```
+
+pub mod ball;
+pub mod enclosed;
+pub mod error;
+pub mod grid;
+pub mod winding;
+
+pub use ball::{ball_sums_at, Ball, RowPrefix};
+pub use enclosed::{enclosed_volume, inside_volume, winding_grid};
+pub use error::VolumeError;
+pub use grid::VoxelGrid;
+pub use winding::{is_inside, WindingNumberTree};
