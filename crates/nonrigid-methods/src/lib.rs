@@ -25,6 +25,7 @@ pub mod sg;
 pub mod snu;
 pub mod spectral_common;
 pub mod sv_lsf;
+pub mod tsasr;
 
 pub use family::{
     Context, Description, Dissimilarity, Family, MethodError, Model, ModelHeader, Progress,

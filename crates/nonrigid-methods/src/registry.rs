@@ -331,6 +331,7 @@ pub fn families() -> Vec<Box<dyn Family>> {
         crate::lai::family(),
         crate::sg::family(),
         crate::sv_lsf::family(),
+        crate::tsasr::family(),
     ]
     .into_iter()
     .flatten()

@@ -117,9 +117,19 @@ fn folded_gaussian(n: usize, centre: f64, sigma: f64, periods: usize) -> Vec<f64
     let folds = 2 * periods - 1;
     let mut out = vec![0.0; n];
     let first = (1 - periods as i64) * n as i64;
+    // Beyond this distance from the centre exp(-d^2 / (2 sigma^2)) underflows to exactly 0, so
+    // skipping those samples changes no bit of the result.
+    let reach = (2.0 * 746.0f64).sqrt() * sigma;
     for fold in 0..folds as i64 {
-        for (i, o) in out.iter_mut().enumerate() {
-            let w = (first + fold * n as i64 + i as i64) as f64 / n as f64;
+        let offset = first + fold * n as i64;
+        let lo = ((centre - reach) * n as f64).floor() as i64 - offset;
+        let hi = ((centre + reach) * n as f64).ceil() as i64 - offset;
+        let (lo, hi) = (
+            lo.clamp(0, n as i64) as usize,
+            hi.clamp(0, n as i64 - 1) as usize,
+        );
+        for (i, o) in out.iter_mut().enumerate().take(hi + 1).skip(lo) {
+            let w = (offset + i as i64) as f64 / n as f64;
             *o += (-(w - centre) * (w - centre) / (2.0 * sigma * sigma)).exp();
         }
     }
