@@ -70,6 +70,24 @@
 //! "not converged" ([`EigenPairs::num_converged`] counts the good ones), so one hard mesh does not
 //! stop a run.
 //!
+//! # Clustered and many-decade spectra (a coiled tube)
+//! A tube of radius `r` wound along a helix (`examples/bench_hard_meshes.rs`; 16 x 240 rings,
+//! `r = 0.02`, 12 turns, 3,842 vertices) has about 240 longitudinal modes below 41, then the
+//! first circumferential band, each mode doubled, packed just above `1 / r^2 = 2500`: the cut at
+//! `k = 300` falls inside a cluster of relative spacing about `3e-5`. The convergence of the pairs
+//! at the cut is governed by that relative gap, which no admissible (negative) shift widens,
+//! and a block larger than the cluster (about 480 values) is out of reach. Measured on it
+//! (2 shared cores, loaded): default 5.8 s (5 restarts), power 1 4.1 s, block 32 7.2 s, block 64
+//! 11.6 s, power 1 with basis 1,200 3.7 s, basis 1,600 24 s, against 0.7-1.0 s for smooth
+//! meshes of this size; the cluster costs restarts, not convergence, so the defaults stay.
+//! What does *fail* is different: a run stuck at "294 of 300" for 100 restarts (reproduced on
+//! the same tube with the shift at -1000) had every cluster pair converged and pairs 2-5, the
+//! smallest non-zero values `~(pi / length)^2`, five decades below `|sigma|`, at a floor of true
+//! residual 3e-8-7e-8: the shift-invert residual is amplified by about `(lambda - sigma) /
+//! lambda` in their true residual. Plain shift-invert now gives up after 20 restarts without
+//! progress, and [`smallest_eigenpairs`] then solves the stalled low pairs again on their own
+//! slice, with a shift scaled to them (see `resolve_low_end`); that run then converged (2.4e-9).
+//!
 //! Hand-written because no Rust crate solves the generalized shift-invert problem over a sparse
 //! factorisation (faer has dense eigensolvers and sparse factorisations, not sparse eigensolvers).
 //!
@@ -321,10 +339,14 @@ pub fn smallest_eigenpairs(
         ..opts.clone()
     };
     let first = match lanczos(lb, k, sigma, b, m_max, &resolved) {
-        Err(SpectralError::NotConverged { .. }) if resolved.power > 1 => None,
+        Err(SpectralError::NotConverged { .. } | SpectralError::DenseEigen(_))
+            if resolved.power > 1 =>
+        {
+            None
+        }
         other => Some(other?),
     };
-    let mut p = match first {
+    let p = match first {
         Some(p) if p.num_converged(opts.tol) >= k || resolved.power <= 1 => p,
         first => {
             // The squared operator stalled (its Ritz vectors can stop short of a tight tolerance on
@@ -333,7 +355,16 @@ pub fn smallest_eigenpairs(
                 power: 1,
                 ..resolved
             };
-            let second = lanczos(lb, k, sigma, b, m_max, &plain)?;
+            let second = match lanczos(lb, k, sigma, b, m_max, &plain) {
+                Ok(q) => q,
+                Err(e @ (SpectralError::NotConverged { .. } | SpectralError::DenseEigen(_))) => {
+                    return match first {
+                        Some(first) => finish_smallest(lb, first, opts, k, warnings),
+                        None => Err(e),
+                    };
+                }
+                Err(e) => return Err(e),
+            };
             match first {
                 Some(first)
                     if (first.num_converged(opts.tol), -first.max_residual)
@@ -345,6 +376,23 @@ pub fn smallest_eigenpairs(
             }
         }
     };
+    finish_smallest(lb, p, opts, k, warnings)
+}
+
+/// The last steps of [`smallest_eigenpairs`]: the low-end slice when low pairs stalled
+/// ([`resolve_low_end`]), the "not converged" warning, the earlier warnings.
+fn finish_smallest(
+    lb: &LaplaceBeltrami,
+    mut p: EigenPairs,
+    opts: &EigenOptions,
+    k: usize,
+    warnings: Vec<String>,
+) -> Result<EigenPairs, SpectralError> {
+    if p.num_converged(opts.tol) < k {
+        if let Some(q) = resolve_low_end(lb, &p, opts)? {
+            p = q;
+        }
+    }
     let converged = p.num_converged(opts.tol);
     if converged < k {
         p.warnings.push(format!(
@@ -354,6 +402,72 @@ pub fn smallest_eigenpairs(
     }
     p.warnings.extend(warnings);
     Ok(p)
+}
+
+/// Low pairs that missed the tolerance, solved again on their own slice of the spectrum.
+///
+/// One shift cannot serve both ends of a spectrum that spans many decades: on a long thin tube
+/// `lambda_2 ~ (pi / length)^2` can be `1e-5` of `lambda_k`, and with the shift at `-lambda_k / 20`
+/// (or any shift far below the small values) their Ritz vectors reach a floor of true residual
+/// above the tolerance (the shift-invert residual is amplified by about `(lambda - sigma) /
+/// lambda` in the true residual of a small `lambda`). On a coiled tube with the shift at -1000
+/// pairs 2-5 stayed between 3e-8 and 7e-8 for 100 restarts while every other pair had converged.
+/// This solves the first `k2` pairs again with the shift `-lambda_k2 / 20` scaled to *them*
+/// (`k2` at least twice past the last bad low pair, moved up to the next relative gap of
+/// `1e-3` so the slice does not cut a cluster), and takes them when all converge to the same
+/// values; `None` when there is no bad pair below `lambda_k / 100`, the slice would be the whole
+/// problem, or it did not help.
+fn resolve_low_end(
+    lb: &LaplaceBeltrami,
+    p: &EigenPairs,
+    opts: &EigenOptions,
+) -> Result<Option<EigenPairs>, SpectralError> {
+    let (k, n, tol) = (p.k(), p.n, opts.tol);
+    let top = p.values[k - 1];
+    let Some(last_bad) = (0..k)
+        .filter(|&i| !(p.residuals[i] <= tol) && p.values[i] < 0.01 * top)
+        .max()
+    else {
+        return Ok(None);
+    };
+    let mut k2 = (2 * (last_bad + 1)).max(last_bad + 9);
+    while k2 < k && !(p.values[k2] - p.values[k2 - 1] > 1e-3 * p.values[k2].abs()) {
+        k2 += 1;
+    }
+    let lambda = p.values[k2.min(k) - 1];
+    if k2 >= k || !(lambda > 0.0 && lambda.is_finite()) {
+        return Ok(None);
+    }
+    let sigma = -lambda / 20.0;
+    let slice_opts = EigenOptions {
+        k: k2,
+        sigma: Some(sigma),
+        power: 2,
+        ..opts.clone()
+    };
+    // A failed slice leaves the pairs as they were (the slice is only a repair).
+    let Ok(q) = smallest_eigenpairs(lb, &slice_opts) else {
+        return Ok(None);
+    };
+    let same = q
+        .values
+        .iter()
+        .zip(&p.values)
+        .all(|(a, b)| (a - b).abs() <= 1e-6 * top);
+    if q.k() != k2 || q.num_converged(tol) < k2 || !same {
+        return Ok(None);
+    }
+    let mut merged = p.clone();
+    merged.values[..k2].copy_from_slice(&q.values);
+    merged.vectors[..k2 * n].copy_from_slice(&q.vectors);
+    merged.residuals[..k2].copy_from_slice(&q.residuals);
+    merged.max_residual = merged.residuals.iter().fold(0.0, |a: f64, &b| a.max(b));
+    merged.restarts += q.restarts;
+    merged.warnings.push(format!(
+        "the first {k2} pairs were solved again with shift {sigma:e} (their residuals had stalled at shift {:e})",
+        p.sigma
+    ));
+    Ok(Some(merged))
 }
 
 /// Eigenpairs from the cache, or computed and stored, on the operator [`robust_eigenpairs`]
@@ -1214,7 +1328,10 @@ fn lanczos(
                 } else {
                     stalls += 1;
                 }
-                let stalled = operator_power(opts) > 1 && stalls >= 2;
+                // With plain shift-invert, twenty such restarts: a floor of the true residuals
+                // (e.g. small eigenvalues far above a distant shift), which more restarts do
+                // not lift; the caller then solves the stalled low pairs on their own slice.
+                let stalled = stalls >= if operator_power(opts) > 1 { 2 } else { 20 };
                 if restarts > opts.max_restarts || stalled {
                     return best_unconverged(
                         lb, &basis, &h, known, b, k, sigma, l1, opts, restarts,
@@ -1311,15 +1428,38 @@ fn ritz(
 ) -> (Vec<f64>, Mat<f64>, Vec<f64>, Option<Vec<f64>>) {
     let hk = h.as_ref().submatrix(0, 0, known, known);
     let sym = Mat::<f64>::from_fn(known, known, |i, j| 0.5 * (hk[(i, j)] + hk[(j, i)]));
-    let evd = match sym.as_ref().self_adjoint_eigen(Side::Lower) {
-        Ok(e) => e,
+    // faer's dense eigensolver can fail to converge on a projected matrix whose Ritz values
+    // agree to many digits (a thick-restarted basis full of converged, nearly equal values):
+    // then it is retried on `(H - c I) / s`, centred and scaled to unit spread, whose
+    // eigenvectors are the same, and the values are mapped back.
+    let (evd, rescaled) = match sym.as_ref().self_adjoint_eigen(Side::Lower) {
+        Ok(e) => (e, None),
         Err(_) => {
-            return (vec![], Mat::zeros(known, 0), vec![f64::INFINITY; k], None);
+            let (shift, scale) = {
+                let d: Vec<f64> = (0..known).map(|i| sym[(i, i)]).collect();
+                let c = d.iter().sum::<f64>() / known.max(1) as f64;
+                let spread = (0..known)
+                    .flat_map(|j| (0..known).map(move |i| (i, j)))
+                    .map(|(i, j)| (sym[(i, j)] - if i == j { c } else { 0.0 }).abs())
+                    .fold(0.0f64, f64::max);
+                (c, if spread > 0.0 { spread } else { 1.0 })
+            };
+            let centred = Mat::<f64>::from_fn(known, known, |i, j| {
+                (sym[(i, j)] - if i == j { shift } else { 0.0 }) / scale
+            });
+            match centred.as_ref().self_adjoint_eigen(Side::Lower) {
+                Ok(e) => (e, Some((shift, scale))),
+                Err(_) => return (vec![], Mat::zeros(known, 0), vec![f64::INFINITY; k], None),
+            }
         }
     };
     let (u, s) = (evd.U(), evd.S());
+    let value = |i: usize| match rescaled {
+        Some((shift, scale)) => s[i] * scale + shift,
+        None => s[i],
+    };
     // Descending theta.
-    let theta: Vec<f64> = (0..known).rev().map(|i| s[i]).collect();
+    let theta: Vec<f64> = (0..known).rev().map(value).collect();
     let y = Mat::<f64>::from_fn(known, known, |i, j| u[(i, known - 1 - j)]);
     let bmat = h.as_ref().submatrix(known, 0, b, known);
     let mut by = Mat::<f64>::zeros(b, k);
@@ -1446,8 +1586,11 @@ fn restart(
         let res = true_residuals(lb, xk.as_ref().subcols(0, k), &lam, l1);
         if std::env::var_os("NONRIGID_EIGEN_TRACE").is_some() {
             eprintln!(
-                "eigen: restart: Rayleigh-Ritz {t_rr:.3} s, Ritz vectors {t_x:.3} s, residuals {:.3} s",
-                t0.elapsed().as_secs_f64()
+                "eigen: restart: Rayleigh-Ritz {t_rr:.3} s, Ritz vectors {t_x:.3} s, residuals {:.3} s; {} of {k} within tol, largest {:.2e} (pair {})",
+                t0.elapsed().as_secs_f64(),
+                res.iter().filter(|&&r| r <= opts.tol).count(),
+                res.iter().cloned().fold(0.0, f64::max),
+                res.iter().enumerate().fold((0, 0.0), |a, (i, &r)| if r > a.1 { (i, r) } else { a }).0
             );
         }
         if res.iter().all(|&r| r <= opts.tol) {

@@ -278,3 +278,37 @@ fn a_solve_that_runs_out_of_restarts_returns_its_best_pairs_with_a_warning() {
         }
     }
 }
+
+#[test]
+fn small_eigenvalues_stalled_by_a_far_shift_are_solved_again_on_their_own_slice() {
+    // The tube's lowest values are about 1e-2, six decades below a shift of -1e4: their true
+    // residuals stall above 1e-8 while the rest converge, and the solver re-solves them with a
+    // shift scaled to them.
+    const SIGMA: f64 = -1e4;
+    let m = small_spring();
+    let lb = cotangent(&m).unwrap();
+    let opts = EigenOptions {
+        sigma: Some(SIGMA),
+        // Plain shift-invert from the start (the squared operator would stall and fall back).
+        power: 1,
+        ..lanczos_opts(K_SPRING)
+    };
+    let p = smallest_eigenpairs(&lb, &opts).unwrap();
+    assert!(
+        p.warnings.iter().any(|w| w.contains("solved again")),
+        "{:?}",
+        p.warnings
+    );
+    assert_good_spectrum(&p, K_SPRING, "far shift");
+    let dense = smallest_eigenpairs(
+        &lb,
+        &EigenOptions {
+            dense_below: usize::MAX,
+            ..EigenOptions::with_k(K_SPRING)
+        },
+    )
+    .unwrap();
+    for (a, b) in p.values.iter().zip(&dense.values) {
+        assert!((a - b).abs() <= 1e-7 * b.abs().max(1.0), "{a} vs {b}");
+    }
+}
