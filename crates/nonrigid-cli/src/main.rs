@@ -3,6 +3,7 @@
 
 mod error;
 mod eval_cmd;
+mod index_cmd;
 mod mesh_cmd;
 mod spectral_cmd;
 mod synth_cmd;
@@ -40,6 +41,11 @@ enum Command {
     Describe(track_cmd::DescribeArgs),
     /// Compute one run's dissimilarity matrix on a database.
     Matrix(track_cmd::MatrixArgs),
+    /// Build, extend, refit or merge a retrieval index (fitted models + descriptors).
+    #[command(subcommand)]
+    Index(index_cmd::IndexCommand),
+    /// The shapes of an index most similar to query meshes.
+    Query(index_cmd::QueryArgs),
 }
 
 fn main() {
@@ -61,6 +67,8 @@ fn main() {
         Command::Track(a) => track_cmd::run_track(a),
         Command::Describe(a) => track_cmd::run_describe(a),
         Command::Matrix(a) => track_cmd::run_matrix(a),
+        Command::Index(c) => index_cmd::run(c),
+        Command::Query(a) => index_cmd::run_query(a),
     };
     if let Err(err) = result {
         eprintln!("error: {}", error::message(&err));

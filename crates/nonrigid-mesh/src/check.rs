@@ -165,6 +165,33 @@ impl CheckReport {
     }
 }
 
+/// Whether the methods can work on `mesh`: at least one face, finite coordinates, positive
+/// finite area and 4 vertices. Defects the methods cope with (holes, several components,
+/// unreferenced vertices) are not reasons; [`check`] reports them.
+pub fn usable(mesh: &TriMesh) -> Result<(), String> {
+    if mesh.num_faces() == 0 {
+        return Err("the mesh has no faces".into());
+    }
+    if mesh.num_vertices() < 4 {
+        return Err(format!(
+            "the mesh has only {} vertices",
+            mesh.num_vertices()
+        ));
+    }
+    if let Some(v) = mesh
+        .positions
+        .iter()
+        .position(|p| p.iter().any(|c| !c.is_finite()))
+    {
+        return Err(format!("vertex {v} has a non-finite coordinate"));
+    }
+    let area = mesh.total_area();
+    if !(area > 0.0 && area.is_finite()) {
+        return Err(format!("the surface area is {area}"));
+    }
+    Ok(())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

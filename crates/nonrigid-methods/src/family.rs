@@ -170,24 +170,32 @@ impl<'a> Context<'a> {
     }
 }
 
-/// `f` over `0..n` on as many workers as the current rayon pool has threads, each shape whole
-/// on one worker whose own rayon calls run sequentially (a one-thread pool per worker), results
-/// in index order, stopping at the first error.
+/// `f` over `0..n` on up to as many workers as the current rayon pool has threads, each shape
+/// whole on one worker whose own rayon calls run sequentially (a one-thread pool per worker),
+/// results in index order, stopping at the first error.
 ///
 /// With as many shapes in flight as cores, splitting one shape's products and solves across
 /// threads only adds scheduling and lets a worker pick up pieces of another shape (cold caches):
 /// the eigensolver took about 8% more CPU split over two threads than on one. A one-thread
-/// pool also makes each shape's sums independent of the thread count. Fewer shapes than
-/// threads keep the nested parallelism.
+/// pool also makes each shape's sums independent of the thread count, so a mesh described
+/// alone (a query) gets the same bytes as in a database of any size: a parallel eigensolve
+/// rounds differently, and on a symmetric mesh (degenerate eigenspaces) that changes the
+/// signatures visibly. So even fewer shapes than threads run sequentially inside.
 pub fn one_shape_per_thread<T, F>(n: usize, f: F) -> Result<Vec<T>, MethodError>
 where
     T: Send,
     F: Fn(usize) -> Result<T, MethodError> + Sync,
 {
     use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
-    let threads = rayon::current_num_threads();
-    if threads <= 1 || n < threads {
-        return (0..n).into_par_iter().map(&f).collect();
+    let threads = rayon::current_num_threads().min(n);
+    if threads <= 1 {
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(1).build();
+        return (0..n)
+            .map(|i| match &pool {
+                Ok(pool) => pool.install(|| f(i)),
+                Err(_) => f(i),
+            })
+            .collect();
     }
     let next = AtomicUsize::new(0);
     let failed = AtomicBool::new(false);
@@ -648,8 +656,8 @@ mod tests {
         for threads in [1, 2, 3] {
             let out = in_pool(threads, || {
                 one_shape_per_thread(25, |i| {
-                    // Inside a shape, nested rayon work sees one thread (when shapes run in
-                    // parallel) and still gives the right answer.
+                    // Inside a shape, nested rayon work sees one thread and still gives the
+                    // right answer.
                     let inner = rayon::current_num_threads();
                     let s: usize = (0..=i).into_par_iter().sum();
                     Ok((i, s, inner))
@@ -659,9 +667,7 @@ mod tests {
             assert_eq!(out.len(), 25);
             for (k, &(i, s, inner)) in out.iter().enumerate() {
                 assert_eq!((i, s), (k, k * (k + 1) / 2));
-                if threads > 1 {
-                    assert_eq!(inner, 1);
-                }
+                assert_eq!(inner, 1);
             }
         }
     }
@@ -681,8 +687,11 @@ mod tests {
             Err(MethodError::Failed(m)) => assert!(m == "shape 7" || m == "shape 30", "{m}"),
             other => panic!("expected an error, got {other:?}"),
         }
-        // Fewer shapes than threads: the nested-parallel path, same contract.
-        let r = in_pool(4, || one_shape_per_thread(3, |i| Ok(i * 2))).unwrap();
-        assert_eq!(r, vec![0, 2, 4]);
+        // Fewer shapes than threads: still one thread inside each, same contract.
+        let r = in_pool(4, || {
+            one_shape_per_thread(3, |i| Ok((i * 2, rayon::current_num_threads())))
+        })
+        .unwrap();
+        assert_eq!(r, vec![(0, 1), (2, 1), (4, 1)]);
     }
 }

@@ -49,6 +49,9 @@ pub enum TrackError {
         /// What failed.
         reason: String,
     },
+    /// Building or using an index failed.
+    #[error(transparent)]
+    Index(#[from] nonrigid_index::IndexError),
     /// The thread pool could not be built.
     #[error("thread pool: {0}")]
     Pool(String),
@@ -63,6 +66,7 @@ impl TrackError {
             | TrackError::NotImplemented(_)
             | TrackError::Nothing(_) => true,
             TrackError::Eval(e) => e.is_bad_input(),
+            TrackError::Index(e) => e.is_bad_input(),
             TrackError::Method { source, .. } => {
                 matches!(source, nonrigid_methods::MethodError::BadMesh { .. })
             }

@@ -31,8 +31,8 @@ pub mod validate;
 pub use error::{Result, TrackError};
 pub use progress::{StageTime, TrackProgress};
 pub use runner::{
-    describe, ensure_default_db, matrix, resolve_runs, run_track, RunSelection, RunSummary,
-    TrackOptions, TrackSummary,
+    build_index, describe, ensure_default_db, matrix, resolve_runs, run_track, IndexBuildOptions,
+    RunSelection, RunSummary, TrackOptions, TrackSummary,
 };
 pub use validate::BadMesh;
 

@@ -544,3 +544,95 @@ pub fn matrix(
     m.write_shrec(out)?;
     Ok(m)
 }
+
+/// Everything `nonrigid index build` takes.
+#[derive(Debug, Clone)]
+pub struct IndexBuildOptions {
+    /// The database folder.
+    pub db: PathBuf,
+    /// The runs to index.
+    pub runs: RunSelection,
+    /// The index folder.
+    pub out: PathBuf,
+    /// The per-mesh cache folder (`None`: `OUT/cache`).
+    pub cache: Option<PathBuf>,
+    /// Seed of every random step.
+    pub seed: u64,
+    /// Worker threads (`None`: one per core).
+    pub jobs: Option<usize>,
+    /// No progress bars or stage lines.
+    pub quiet: bool,
+    /// Leave unusable meshes out instead of stopping.
+    pub skip_bad: bool,
+    /// Warn (instead of failing) about meshes the `.cla` does not list.
+    pub allow_unlisted: bool,
+    /// A labelled reference benchmark for Multi-Feature (`None`: the generated one).
+    pub reference: Option<PathBuf>,
+    /// `Some((i, n))`: only every n-th mesh from the i-th.
+    pub shard: Option<(usize, usize)>,
+    /// Copy the mesh files into the index (for refit and the 3-D view).
+    pub keep_meshes: bool,
+    /// Approximate search graphs.
+    pub ann: nonrigid_index::AnnChoice,
+    /// A track report to link from the index.
+    pub track_report: Option<String>,
+}
+
+/// Builds an index of a database: the validation pass, every selected run's fit on the whole
+/// database (the same fit/describe path as the track) and the index files.
+pub fn build_index(opts: &IndexBuildOptions) -> Result<nonrigid_index::manifest::Manifest> {
+    let pool = pool(opts.jobs)?;
+    pool.install(|| {
+        let progress = TrackProgress::new(opts.quiet);
+        let runs = resolve_runs(&opts.runs)?;
+        let (mut ds, _) = Dataset::load(&opts.db, opts.allow_unlisted)?;
+        let (shapes, _, _) = load_validated(&mut ds, opts.skip_bad, &progress)?;
+        if shapes.is_empty() {
+            return Err(TrackError::Nothing(format!(
+                "no usable mesh in {}",
+                opts.db.display()
+            )));
+        }
+        let ref_opts = TrackOptions {
+            reference: opts.reference.clone(),
+            seed: opts.seed,
+            ..TrackOptions::default()
+        };
+        let reference = load_reference(&runs, &ref_opts, &progress)?;
+        let sources: Vec<nonrigid_index::Source> = (0..ds.len())
+            .map(|i| nonrigid_index::Source {
+                name: ds.names[i].clone(),
+                path: ds.mesh_paths[i].clone(),
+                class: ds.class_names.get(ds.class_of[i]).cloned(),
+            })
+            .collect();
+        let cache_dir = opts
+            .cache
+            .clone()
+            .unwrap_or_else(|| opts.out.join(crate::CACHE_SUBDIR));
+        let cache = DiskCache::new(&cache_dir);
+        let plan = plan(&runs);
+        progress.println(&format!(
+            "indexing {} models from {}; runs: {}",
+            ds.len(),
+            opts.db.display(),
+            runs.join(", ")
+        ));
+        let build = nonrigid_index::BuildOptions {
+            write: nonrigid_index::WriteOptions {
+                seed: opts.seed,
+                source: Some(opts.db.display().to_string()),
+                track_report: opts.track_report.clone(),
+                keep_meshes: opts.keep_meshes,
+                ann: opts.ann,
+            },
+            cache: &cache,
+            progress: &progress,
+            reference: reference.as_ref().map(|(s, c)| (s, c.as_slice())),
+            shard: opts.shard,
+        };
+        Ok(nonrigid_index::build(
+            &opts.out, &sources, &shapes, &plan, &build,
+        )?)
+    })
+}

@@ -635,10 +635,10 @@ impl Family for SvLsf {
             .map(Description::from)
     }
 
-    /// Transductive: SV-LSF_kpca50's descriptors of the shapes the model was fitted on are
-    /// their in-sample kernel PCA scores (as the participants computed them); any other shape
-    /// set, or a model read back from disk, is projected out of sample by [`Family::describe`]
-    /// (the two agree to rounding, tested).
+    /// Transductive: SV-LSF_kpca50's descriptors of shapes the model was fitted on are their
+    /// in-sample kernel PCA scores (as the participants computed them); a set with any other
+    /// shape, or a model read back from disk, is projected out of sample by
+    /// [`Family::describe`] (the two agree to rounding, tested).
     fn describe_all(
         &self,
         model: &Model,
@@ -646,10 +646,18 @@ impl Family for SvLsf {
         ctx: &Context,
     ) -> Result<Vec<Description>, MethodError> {
         let state: &SvLsfModel = model.state()?;
-        let in_sample = state
-            .in_sample
-            .as_ref()
-            .filter(|_| model.header.fitted_on == shapes.hashes);
+        // Each shape's in-sample row, looked up by content hash (a shard of the fitted set
+        // gets its in-sample scores too).
+        let in_sample: Option<Vec<&Vec<f32>>> = state.in_sample.as_ref().and_then(|scores| {
+            let row: std::collections::HashMap<&str, &Vec<f32>> = model
+                .header
+                .fitted_on
+                .iter()
+                .map(String::as_str)
+                .zip(scores)
+                .collect();
+            shapes.hashes.iter().map(|h| row.get(h.as_str()).copied()).collect()
+        });
         let Some(scores) = in_sample else {
             return ctx.per_shape(&self.describe_stage(), shapes, |i, mesh, hash| {
                 self.describe(model, mesh, hash, ctx).map_err(|e| e.at(i))

@@ -1,0 +1,76 @@
+//! Search speed: exact top 10 over 1,200 and 1,000,000 random 50-D descriptors, and the
+//! approximate graph over the million with its recall@10 against exact search.
+//!
+//! `cargo bench -p nonrigid-index --bench search` (set `NONRIGID_BENCH_N` to change the large
+//! collection's size).
+
+use criterion::{criterion_group, criterion_main, Criterion};
+use nonrigid_encode::Distance;
+use nonrigid_index::search::{exact_top_k, recall, Ann, AnnParams};
+use nonrigid_index::store::Descriptors;
+use rand::{Rng, SeedableRng};
+use std::time::Instant;
+
+fn random(n: usize, d: usize, seed: u64) -> Descriptors {
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+    let mut data = Descriptors::default();
+    let mut row = vec![0.0f32; d];
+    for _ in 0..n {
+        row.iter_mut().for_each(|v| *v = rng.random::<f32>());
+        data.push(&row);
+    }
+    data
+}
+
+fn bench(c: &mut Criterion) {
+    let l2 = |a: &[f32], b: &[f32]| Distance::L2.eval(a, b);
+    let small = random(1200, 50, 1);
+    let q = random(1, 50, 2).row(0).to_vec();
+    c.bench_function("exact top 10 of 1,200 x 50-D (L2)", |b| {
+        b.iter(|| exact_top_k(&small, &q, &l2, 10))
+    });
+    let n: usize = std::env::var("NONRIGID_BENCH_N")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(1_000_000);
+    let big = random(n, 50, 3);
+    c.bench_function(&format!("exact top 10 of {n} x 50-D (L2)"), |b| {
+        b.iter(|| exact_top_k(&big, &q, &l2, 10))
+    });
+    let t0 = Instant::now();
+    let ann = Ann::build(
+        &big,
+        Distance::L2,
+        AnnParams {
+            seed: 7,
+            ..AnnParams::default()
+        },
+    )
+    .expect("L2 has a graph");
+    eprintln!(
+        "graph of {n} x 50-D built in {:.1} s (one thread)",
+        t0.elapsed().as_secs_f64()
+    );
+    let queries = random(200, 50, 4);
+    let mut total = 0.0;
+    for i in 0..queries.len() {
+        let q = queries.row(i);
+        let exact = exact_top_k(&big, q, &l2, 10);
+        total += recall(&exact, &ann.search(&big, q, 10));
+    }
+    eprintln!(
+        "approximate recall@10 over {} queries: {:.4}",
+        queries.len(),
+        total / queries.len() as f64
+    );
+    c.bench_function(&format!("approximate top 10 of {n} x 50-D (L2)"), |b| {
+        b.iter(|| ann.search(&big, &q, 10))
+    });
+}
+
+criterion_group! {
+    name = benches;
+    config = Criterion::default().sample_size(10);
+    targets = bench
+}
+criterion_main!(benches);

@@ -1,0 +1,310 @@
+//! Search: the `k` shapes least dissimilar to a query descriptor.
+//!
+//! **Exact** ([`exact_top_k`]) evaluates the run's own dissimilarity against every row, in
+//! parallel blocks, keeping each block's best `k` in a bounded heap; it works for every run,
+//! whatever its dissimilarity. Ties are broken by shape id, so results are deterministic.
+//!
+//! **Approximate** ([`Ann`]) is a hierarchical navigable small world graph (Malkov and Yashunin,
+//! "Efficient and robust approximate nearest neighbor search using HNSW graphs", IEEE TPAMI
+//! 2020) from the `instant-distance` crate, for runs compared by L1, L2 or cosine (cosine as L2
+//! between unit vectors, which ranks the same since `|a - b|^2 = 2 - 2 cos`). It is built in a
+//! one-thread pool with the index's seed, so the same descriptors and seed give the same graph
+//! bytes; the returned dissimilarities are the run's own, recomputed for the found rows.
+
+use crate::store::Descriptors;
+use instant_distance::{Builder, HnswMap, Search};
+use nonrigid_encode::Distance;
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+use std::cmp::Ordering;
+use std::collections::BinaryHeap;
+
+/// One result: a shape id and its dissimilarity to the query.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Hit {
+    /// The shape's id (its row).
+    pub shape: usize,
+    /// The run's dissimilarity between the query and the shape.
+    pub dissimilarity: f64,
+}
+
+/// A heap entry ordered by (dissimilarity, id), NaN last.
+#[derive(Debug, Clone, Copy)]
+struct Ranked(Hit);
+
+impl Ranked {
+    fn key(&self) -> (f64, usize) {
+        let d = self.0.dissimilarity;
+        (if d.is_nan() { f64::INFINITY } else { d }, self.0.shape)
+    }
+}
+
+impl PartialEq for Ranked {
+    fn eq(&self, other: &Self) -> bool {
+        self.cmp(other) == Ordering::Equal
+    }
+}
+impl Eq for Ranked {}
+impl PartialOrd for Ranked {
+    fn partial_cmp(&self, other: &Self) -> Option<Ordering> {
+        Some(self.cmp(other))
+    }
+}
+impl Ord for Ranked {
+    fn cmp(&self, other: &Self) -> Ordering {
+        let (a, b) = (self.key(), other.key());
+        a.0.total_cmp(&b.0).then(a.1.cmp(&b.1))
+    }
+}
+
+/// The best `k` of `hits` by (dissimilarity, id), ascending.
+fn best_k(hits: impl Iterator<Item = Hit>, k: usize) -> Vec<Hit> {
+    let mut heap: BinaryHeap<Ranked> = BinaryHeap::with_capacity(k + 1);
+    for h in hits {
+        let r = Ranked(h);
+        if heap.len() < k {
+            heap.push(r);
+        } else if let Some(top) = heap.peek() {
+            if r < *top {
+                heap.pop();
+                heap.push(r);
+            }
+        }
+    }
+    let mut v: Vec<Ranked> = heap.into_vec();
+    v.sort();
+    v.into_iter().map(|r| r.0).collect()
+}
+
+/// Rows per parallel block of the exact scan.
+const BLOCK: usize = 4096;
+
+/// The `k` rows of `rows` least dissimilar to `query` under `dissimilarity`, ascending (ties by
+/// id), evaluated exactly on every row.
+pub fn exact_top_k(
+    rows: &Descriptors,
+    query: &[f32],
+    dissimilarity: &(dyn Fn(&[f32], &[f32]) -> f64 + Sync),
+    k: usize,
+) -> Vec<Hit> {
+    let n = rows.len();
+    if k == 0 || n == 0 {
+        return Vec::new();
+    }
+    let blocks: Vec<Vec<Hit>> = (0..n.div_ceil(BLOCK))
+        .into_par_iter()
+        .map(|b| {
+            let (lo, hi) = (b * BLOCK, ((b + 1) * BLOCK).min(n));
+            best_k(
+                (lo..hi).map(|i| Hit {
+                    shape: i,
+                    dissimilarity: dissimilarity(query, rows.row(i)),
+                }),
+                k,
+            )
+        })
+        .collect();
+    best_k(blocks.into_iter().flatten(), k)
+}
+
+/// A point of the approximate graph: a descriptor and the metric the graph uses on it.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct AnnPoint {
+    values: Vec<f32>,
+    l1: bool,
+}
+
+impl instant_distance::Point for AnnPoint {
+    fn distance(&self, other: &Self) -> f32 {
+        let it = self.values.iter().zip(&other.values);
+        if self.l1 {
+            it.map(|(a, b)| (a - b).abs()).sum()
+        } else {
+            it.map(|(a, b)| (a - b) * (a - b)).sum::<f32>().sqrt()
+        }
+    }
+}
+
+/// Parameters of the approximate graph.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct AnnParams {
+    /// Candidate list size while building (efConstruction).
+    pub ef_construction: usize,
+    /// Candidate list size while searching (ef); raised to `k` when smaller.
+    pub ef_search: usize,
+    /// Seed of the layer assignment.
+    pub seed: u64,
+}
+
+impl Default for AnnParams {
+    fn default() -> Self {
+        AnnParams {
+            ef_construction: 100,
+            ef_search: 64,
+            seed: 0,
+        }
+    }
+}
+
+/// An approximate nearest-neighbour graph over one run's descriptors.
+#[derive(Serialize, Deserialize)]
+pub struct Ann {
+    /// The metric the run is compared by.
+    pub distance: Distance,
+    /// The parameters it was built with.
+    pub params: AnnParams,
+    map: HnswMap<AnnPoint, usize>,
+}
+
+impl Ann {
+    /// Whether runs compared by `d` can have a graph.
+    pub fn supports(d: Distance) -> bool {
+        matches!(d, Distance::L1 | Distance::L2 | Distance::Cosine)
+    }
+
+    fn point(distance: Distance, row: &[f32]) -> AnnPoint {
+        let mut values = row.to_vec();
+        if distance == Distance::Cosine {
+            let n = values.iter().map(|v| v * v).sum::<f32>().sqrt();
+            if n > 0.0 {
+                values.iter_mut().for_each(|v| *v /= n);
+            }
+        }
+        AnnPoint {
+            values,
+            l1: distance == Distance::L1,
+        }
+    }
+
+    /// Builds the graph of `rows` (ids are row numbers); `None` for an unsupported metric.
+    pub fn build(rows: &Descriptors, distance: Distance, params: AnnParams) -> Option<Ann> {
+        if !Ann::supports(distance) {
+            return None;
+        }
+        let points: Vec<AnnPoint> = (0..rows.len())
+            .map(|i| Ann::point(distance, rows.row(i)))
+            .collect();
+        let ids: Vec<usize> = (0..rows.len()).collect();
+        let builder = Builder::default()
+            .seed(params.seed)
+            .ef_construction(params.ef_construction)
+            .ef_search(params.ef_search);
+        // One thread: the graph's insertion order, hence its bytes, do not depend on timing.
+        let map = match rayon::ThreadPoolBuilder::new().num_threads(1).build() {
+            Ok(pool) => pool.install(|| builder.build(points, ids)),
+            Err(_) => builder.build(points, ids),
+        };
+        Some(Ann {
+            distance,
+            params,
+            map,
+        })
+    }
+
+    /// The approximate `k` nearest rows to `query`, with the exact dissimilarity of each.
+    pub fn search(&self, rows: &Descriptors, query: &[f32], k: usize) -> Vec<Hit> {
+        let q = Ann::point(self.distance, query);
+        let mut search = Search::default();
+        let found: Vec<usize> = self
+            .map
+            .search(&q, &mut search)
+            .take(k.max(1))
+            .map(|item| *item.value)
+            .collect();
+        best_k(
+            found.into_iter().map(|i| Hit {
+                shape: i,
+                dissimilarity: self.distance.eval(query, rows.row(i)),
+            }),
+            k,
+        )
+    }
+
+    /// The graph as bytes (bincode).
+    pub fn to_bytes(&self) -> Result<Vec<u8>, String> {
+        bincode::serialize(self).map_err(|e| e.to_string())
+    }
+
+    /// A graph from [`Ann::to_bytes`].
+    pub fn from_bytes(bytes: &[u8]) -> Result<Ann, String> {
+        bincode::deserialize(bytes).map_err(|e| e.to_string())
+    }
+}
+
+/// The fraction of `exact`'s shapes that `approx` also found (recall@k).
+pub fn recall(exact: &[Hit], approx: &[Hit]) -> f64 {
+    if exact.is_empty() {
+        return 1.0;
+    }
+    let found = exact
+        .iter()
+        .filter(|e| approx.iter().any(|a| a.shape == e.shape))
+        .count();
+    found as f64 / exact.len() as f64
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::{Rng, SeedableRng};
+
+    fn random(n: usize, d: usize, seed: u64) -> Descriptors {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+        let rows: Vec<Vec<f32>> = (0..n)
+            .map(|_| (0..d).map(|_| rng.random::<f32>()).collect())
+            .collect();
+        Descriptors::from_rows(&rows)
+    }
+
+    #[test]
+    fn exact_top_k_equals_a_full_sort_with_ties_by_id() {
+        let rows = random(10_000, 8, 1);
+        let q = rows.row(17).to_vec();
+        let l2 = |a: &[f32], b: &[f32]| Distance::L2.eval(a, b);
+        let got = exact_top_k(&rows, &q, &l2, 10);
+        let mut all: Vec<(f64, usize)> =
+            (0..rows.len()).map(|i| (l2(&q, rows.row(i)), i)).collect();
+        all.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+        let want: Vec<usize> = all[..10].iter().map(|x| x.1).collect();
+        assert_eq!(got.iter().map(|h| h.shape).collect::<Vec<_>>(), want);
+        assert_eq!(
+            got[0],
+            Hit {
+                shape: 17,
+                dissimilarity: 0.0
+            }
+        );
+        // Equal rows tie: the lower id comes first.
+        let tied = Descriptors::from_rows(&[vec![1.0], vec![0.0], vec![0.0], vec![2.0]]);
+        let h = exact_top_k(&tied, &[0.0], &l2, 3);
+        assert_eq!(h.iter().map(|h| h.shape).collect::<Vec<_>>(), vec![1, 2, 0]);
+        assert!(exact_top_k(&tied, &[0.0], &l2, 0).is_empty());
+        assert_eq!(exact_top_k(&tied, &[0.0], &l2, 99).len(), 4);
+    }
+
+    #[test]
+    fn the_graph_finds_the_exact_neighbours_and_is_deterministic() {
+        let rows = random(1000, 10, 2);
+        for d in [Distance::L2, Distance::L1, Distance::Cosine] {
+            let p = AnnParams {
+                seed: 5,
+                ..AnnParams::default()
+            };
+            let ann = Ann::build(&rows, d, p).unwrap();
+            let again = Ann::build(&rows, d, p).unwrap();
+            assert_eq!(ann.to_bytes().unwrap(), again.to_bytes().unwrap());
+            let back = Ann::from_bytes(&ann.to_bytes().unwrap()).unwrap();
+            let mut total = 0.0;
+            for qi in (0..1000).step_by(50) {
+                let q = rows.row(qi).to_vec();
+                let exact = exact_top_k(&rows, &q, &|a, b| d.eval(a, b), 10);
+                let approx = back.search(&rows, &q, 10);
+                assert_eq!(approx[0].shape, qi, "{d:?}: a member finds itself first");
+                total += recall(&exact, &approx);
+            }
+            let mean = total / 20.0;
+            assert!(mean >= 0.9, "{d:?}: recall@10 {mean}");
+        }
+        assert!(Ann::build(&rows, Distance::Correlation, AnnParams::default()).is_none());
+    }
+}
