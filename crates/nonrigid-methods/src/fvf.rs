@@ -18,31 +18,21 @@
 //! HKS scale [guess]: the HKS is multiplied by the mesh's surface area `A` ([`layer_values`]).
 //! With the per-mesh time grid above, `A h(x, t)` is exactly the HKS of the mesh scaled to unit
 //! area (scaling areas by `c` divides the eigenvalues by `c`, multiplies the times by `c` and
-//! divides `phi^2` by `c`), the reading `crate::lai` takes too. The raw HKS scales as `1 / A`, and
-//! at the largest times it is nearly the constant `1 / A` over a mesh (relative spread about
-//! `1e-4 = exp(-lambda_2 t_max)`), so without this step those layers encode only the model's size:
-//! each dictionary mesh is a spike at its `1 / A`, EM puts components of floor width on the spikes,
-//! and another mesh's spike falls tens of widths away, giving eq. 17 entries near `1e4` that
-//! carried 87% of the L1 distance on our default benchmark (layers 80-99), where every model has a
-//! random scale in `[0.5, 2]` (areas within a class differ up to 16x); FVF-HKS scored NN 0.28
-//! there. The paper does not say the HKS was normalised, but SHREC'15 built its meshes from a
-//! "normalized object" (section 2), so its classes did not vary in size like ours. SI-HKS (a
-//! log and a difference remove the factor) and WKS (area-normalised in `compute_WKS.m`) need no
-//! such step.
+//! divides `phi^2` by `c`), the reading `crate::lai` takes too. The raw HKS scales as `1 / A` and
+//! at the largest times is nearly the constant `1 / A` over a mesh, so without this step those
+//! layers encode only the model's size and dominate the L1 distance when sizes vary within a
+//! class (as on our synthetic benchmarks; the measurement is in `docs/methods.md`). SI-HKS (a log
+//! and a difference remove the factor) and WKS (area-normalised in `compute_WKS.m`) need no such
+//! step.
 //!
 //! Per-layer standardisation (no change in exact arithmetic): before its GMM is fitted, each layer
 //! is mapped by `x -> (x - m) / s` with the mean `m` and standard deviation `s` of its dictionary
-//! sample, and every shape's values of that layer go through the same map before encoding
-//! ([`Layer`]). A 1-D GMM fitted by EM from a k-means start is equivariant under an affine map
-//! `a x + b` (k-means++ draws by squared-distance ratios and Lloyd's assignments are unchanged,
-//! each EM step maps to the mapped one, the per-point log-likelihood moves by the constant
-//! `-ln a` so the stopping test is unchanged, and [`nonrigid_encode::gmm`]'s variance floor is
-//! relative to the column variance), and the posteriors and the normalised deviations
-//! `(x - mu) / sigma` of eqs. 15-17 are invariant, so the Fisher vector is unchanged. Only what
-//! is not scale-free changes: the GMM's absolute variance floor `1e-12`, which binds for a layer
-//! whose spread is below about `3e-5` (area-scaled HKS layers at the largest times spread about
-//! `1e-4` around 1, close to that), and the f32 rounding of values with a large offset. A constant
-//! dictionary layer (`s = 0`) is only shifted.
+//! sample, and every shape's values of that layer go through the same map ([`Layer`]). EM from a
+//! k-means start is equivariant under an affine map and the posteriors and normalised deviations
+//! `(x - mu) / sigma` of eqs. 15-17 are invariant, so the Fisher vector is unchanged; what changes
+//! is only what is not scale-free: the GMM's absolute variance floor `1e-12` (which binds for a
+//! layer whose spread is below about `3e-5`, close to the area-scaled HKS layers at the largest
+//! times) and the f32 rounding of values with a large offset. A constant layer is only shifted.
 //!
 //! Deviation: each layer's GMM is fitted on at most [`FvfParams::max_training_points`] vertices
 //! drawn (seeded) evenly from the 29 dictionary models instead of all of their vertices (about

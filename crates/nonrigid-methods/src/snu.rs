@@ -7,14 +7,14 @@
 //! 1. `n = 1600` samples by farthest-point sampling of the vertices (all vertices when the mesh
 //!    has fewer), seeded;
 //! 2. all pairwise geodesic distances between them, by default by the heat method
-//!    ([`GeodesicBackend::Heat`], see below), or by fast marching on the mesh
-//!    ([`nonrigid_mesh::geodesic`]; graph Dijkstra would overestimate by up to ~10% on irregular
-//!    meshes). With fast marching each pair comes from
+//!    ([`GeodesicBackend::Heat`]: [`nonrigid_spectral::heat_geodesic`], Crane, Weischedel and
+//!    Wardetzky 2013, `t = h^2`, the matrix symmetrised as `(D + D^T) / 2` since the heat method
+//!    is not exactly symmetric), or by fast marching on the mesh
+//!    ([`GeodesicBackend::FastMarching`], [`nonrigid_mesh::geodesic`]; graph Dijkstra would
+//!    overestimate by up to ~10% on irregular meshes). With fast marching each pair comes from
 //!    one of its two solves (the one earlier in the solver's sweep order, which lets the others
-//!    stop early: [`GeodesicSolver::matrix`]) instead of the mean `(D + D^T) / 2` of both; the two
-//!    differ by the scheme's asymmetry, well under its 1-2% error. The 1,600 solves run in parallel
-//!    (rayon), one reusable solver state per thread, and only the sample-to-sample distances are
-//!    kept;
+//!    stop early: [`GeodesicSolver::matrix`]) instead of the mean of both; the two differ by the
+//!    scheme's asymmetry, well under its 1-2% error. Only the sample-to-sample distances are kept;
 //! 3. the `n (n - 1) / 2` values `D_ij`, `i < j`, in a 200-bin histogram over `[0, max D]`,
 //!    divided by the number of values so that it sums to 1. Normalising by the maximum makes the
 //!    descriptor scale invariant.
@@ -22,26 +22,17 @@
 //! SNU_1 compares histograms by the Euclidean distance, SNU_2 by the correlation distance
 //! `1 - Pearson r` (MATLAB `pdist(..., 'correlation')`), both from [`nonrigid_encode::distance`].
 //!
+//! Why the heat method is the default: it needs about 2.5x less CPU than fast marching, its
+//! distances are within about 1% of fast marching's, both errors are well below the histogram's
+//! bin width (0.5% of the maximum), and retrieval is as good (figures in `docs/benchmarks.md`).
+//! `NONRIGID_SNU_GEODESIC=fmm` selects fast marching for the registry's family
+//! ([`SnuParams::backend`]; the cache key and the run's parameters record which).
+//!
 //! Deviation: distances that are not finite (samples on different connected components, or an
 //! unreferenced vertex) are left out of the histogram and counted in the run's notes, since no
 //! geodesic joins them; the SHREC'15 meshes are single components, so this never happens there.
 //! The fixed-range histogram is written here because the binning is part of the method's
 //! definition (values at the maximum fall in the last bin).
-//!
-//! Geodesic backend ([`SnuParams::backend`]): [`GeodesicBackend::Heat`] uses
-//! [`nonrigid_spectral::heat_geodesic`] (Crane, Weischedel and Wardetzky 2013, `t = h^2`), the
-//! matrix symmetrised as `(D + D^T) / 2` since the heat method is not exactly symmetric. On the
-//! 10,046-vertex `synth-50x24/T1.off`, 1,600 samples, 2 threads (example `bench_heat`, three
-//! runs), it took 1.5-1.8 s of CPU against 4.0-4.7 s for fast marching (2.5-2.7x less); its
-//! distances differ from fast marching's by 0.86% on average (95th percentile 2.2%) and the two
-//! 200-bin histograms by 0.018 in L1. On the default synthetic benchmark (120 meshes of about 3K
-//! vertices) the `track` command's SNU_1/SNU_2 took 60 s of CPU against 165 s, with retrieval
-//! as good (SNU_1 NN 0.892 vs 0.875, DCG 0.868 vs 0.860; SNU_2 NN 0.892 vs 0.900, DCG 0.859 vs
-//! 0.856). Against exact great-circle distances on a sphere the heat method errs by 0.75% on
-//! average, fast marching by 0.12%: both far below the histogram's bin width (0.5% of the
-//! maximum). The heat method is therefore the default, since it is what brings SNU on 1,200
-//! meshes of 10K vertices near the 30-minute budget; `NONRIGID_SNU_GEODESIC=fmm` selects fast
-//! marching for the registry's family (the cache key and the run's parameters record which).
 //!
 //! [`GeodesicSolver::matrix`]: nonrigid_mesh::geodesic::GeodesicSolver::matrix
 

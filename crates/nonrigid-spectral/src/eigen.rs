@@ -6,118 +6,57 @@
 //! Shift-invert (Ericsson and Ruhe 1980): with `sigma < 0`, `K = L - sigma M` is symmetric positive
 //! definite, and the operator `A = K^-1 M` is self-adjoint in the `M` inner product with eigenvalues
 //! `theta = 1 / (lambda - sigma)`, so the smallest `lambda` are the largest, best separated `theta`.
-//! `K` is factored once by faer's sparse Cholesky (simplicial, AMD fill-reducing ordering) and each
-//! Lanczos step solves for a whole block of right-hand sides at once with the hand-written
-//! interleaved triangular solves of [`crate::interleaved_llt`] (one sweep of the factor per block;
-//! faer's solve swept it once per four columns and was about 30% of a 10K solve, against about
-//! 12% now).
+//! `K` is factored once by faer's sparse Cholesky (simplicial, AMD ordering); each Lanczos step
+//! solves for a whole block of right-hand sides in one sweep of the factor
+//! ([`crate::interleaved_llt`]).
 //!
 //! The Krylov basis is built by block Lanczos (Golub and Underwood 1977) with full
-//! reorthogonalisation: the new block is first projected on the three-term window (previous and
-//! active block, or the whole kept basis after a restart), then once on the whole basis as
-//! matrix-matrix products, a second time only when that pass removed more than `1 - 1/sqrt 2` of
-//! a column ("twice is enough", Giraud, Langou and Rozloznik 2005, with ARPACK's test), and again
-//! per vector when a column loses more than three digits (the DGKS criterion, Daniel, Gragg,
-//! Kaufman and Stewart 1976). A column that
-//! vanishes (an exhausted Krylov space, e.g. on a tiny mesh) is replaced by a random vector. Since
-//! every projection coefficient is kept, the projected matrix `H = V^T M A V` is available exactly
-//! and the restart is the Krylov-Schur form of thick restart (Wu and Simon 2000; Stewart 2001):
-//! keep the wanted Ritz vectors plus the residual block, with `H` = diag(theta) bordered by the
-//! coupling row. Converged Ritz vectors are kept in every restart ("soft locking": they stay in the
-//! basis and keep improving, instead of being deflated, which is cheaper to get right).
-//! Rayleigh-Ritz uses faer's dense self-adjoint eigensolver.
+//! reorthogonalisation: each new block is projected on the three-term window (or the whole kept
+//! basis after a restart), then once on the whole basis, a second time only when that pass removed
+//! more than `1 - 1/sqrt 2` of a column ("twice is enough", Giraud, Langou and Rozloznik 2005), and
+//! again per vector when a column loses more than three digits (DGKS, Daniel, Gragg, Kaufman and
+//! Stewart 1976). A vanishing column (an exhausted Krylov space) is replaced by a random vector.
+//! Every projection coefficient is kept, so `H = V^T M A V` is exact and the restart is the
+//! Krylov-Schur form of thick restart (Wu and Simon 2000; Stewart 2001): the wanted Ritz vectors
+//! plus the residual block, `H` = diag(theta) bordered by the coupling row. Converged Ritz vectors
+//! stay in the basis ("soft locking"). Rayleigh-Ritz uses faer's dense self-adjoint eigensolver.
 //!
-//! # Operator power
-//! By default Lanczos runs on `A^2 = (K^-1 M)^2` (two solves per step; its eigenvalues are
-//! `theta^2`, the same eigenvectors), a polynomial-preconditioned Lanczos in the sense of
-//! Embree, Loe and Morgan ("Polynomial preconditioned Arnoldi with stability control", SIAM J.
-//! Sci. Comput. 43, 2021): squaring doubles the relative gap at the slowly converging top of the
-//! wanted set, so fewer basis vectors are needed, and the solves are cheap next to the
-//! orthogonalisation, which grows with the square of the basis. Squaring also squares the
-//! spread of the wanted values, so the default shift is `-lambda_k / 20` (Weyl's estimate of
-//! `lambda_k`, see [`default_shift`]), which keeps `theta_1 / theta_k` near 21 instead of the
-//! ~1e5 of a shift near zero; power 1 is used when a caller's shift would spread them by more
-//! than 100. On 10,000-vertex meshes at k = 300 this needed one Rayleigh-Ritz pass instead of a
-//! restart, for about 1.4x less CPU time (2 cores; `examples/bench_eigen.rs --power 1` versus
-//! the default on 13 meshes). When the squared operator stalls (two restarts that converge
-//! nothing new: its Ritz vectors can stop just short of a tight tolerance on some coarse
-//! meshes), the solve is redone with power 1.
+//! **Operator power.** By default Lanczos runs on `A^2` (two solves per step, eigenvalues
+//! `theta^2`, the same eigenvectors), a polynomial preconditioning (Embree, Loe and Morgan, SIAM J.
+//! Sci. Comput. 43, 2021) that doubles the relative gap at the slowly converging top of the wanted
+//! set, so fewer basis vectors are needed. Squaring also squares the spread of the wanted values,
+//! so the default shift is `-lambda_k / 20` ([`default_shift`], Weyl's estimate of `lambda_k`),
+//! keeping `theta_1 / theta_k` near 21; power 1 is used when a caller's shift would spread them by
+//! more than 100, and when the squared operator stalls (two restarts that converge nothing new).
+//! A restart that leaves at most one block of pairs above the tolerance, by less than 100x, grows
+//! the basis by one more block instead ([`EXTENSION_BLOCKS`]); Rayleigh-Ritz checkpoints between
+//! restarts are taken only when the convergence rate predicts all `k` pairs.
 //!
-//! When a restart finds at most one block of pairs above the tolerance, and by less than 100x,
-//! the basis first grows by one more block instead ([`EXTENSION_BLOCKS`]).
+//! **Convergence** is declared on the *true* residual of each wanted pair,
+//! `||L x - lambda M x|| / (||L x|| + |lambda| ||M x|| + 1e-6 ||L||_1 ||x||)` at most `tol`
+//! (default 1e-8); the last term is a floor for the null vectors. The Lanczos estimate
+//! `||B y|| / theta` only decides when to compute true residuals. Plain shift-invert gives up after
+//! 20 restarts without progress; pairs far below `|sigma|` that stall at a true-residual floor (the
+//! shift-invert residual is amplified by about `(lambda - sigma) / lambda`) are then solved again
+//! on their own slice with a shift scaled to them (`resolve_low_end`).
 //!
-//! Between restarts a Rayleigh-Ritz checkpoint is taken only when the convergence rate of the
-//! previous ones predicts all `k` pairs (each costs a dense eigensolve of the basis size).
+//! **Output.** Eigenvalues ascending, eigenvectors `M`-orthonormal, each with its entry of largest
+//! magnitude positive. The start block is drawn from ChaCha8 with the given seed, so equal input,
+//! seed and thread count give equal bytes. Meshes with at most [`EigenOptions::dense_below`]
+//! vertices, or where `k` is a large fraction of `n`, use the dense solver on `M^-1/2 L M^-1/2`;
+//! `k > n` gives all `n` pairs with a warning in [`EigenPairs::warnings`].
 //!
-//! Convergence is declared on the *true* residual of each wanted pair,
-//! `||L x - lambda M x|| / (||L x|| + |lambda| ||M x|| + 1e-6 ||L||_1 ||x||)` (Euclidean norms), at
-//! most `tol` (default 1e-8). The last term is a floor for the null vectors, where both `L x` and
-//! `lambda` are round-off; it is below `L x` for any genuine non-zero eigenvector. The cheap
-//! Lanczos estimate `||B y|| / theta` only decides *when* to compute true residuals.
-//!
-//! Eigenvalues are returned ascending, eigenvectors `M`-orthonormal, each with its entry of largest
-//! magnitude made positive (a deterministic sign). The start block is drawn from ChaCha8 with the
-//! given seed, so equal input and seed give equal bytes (given the same thread count, since parallel
-//! matrix products sum in a thread-dependent order).
-//!
-//! # Robustness
-//! [`robust_eigenpairs`] (and the cached [`robust_eigenpairs_cached`] and [`eigenpairs_cached`])
+//! **Robustness.** [`robust_eigenpairs`] (and [`robust_eigenpairs_cached`], [`eigenpairs_cached`])
 //! solve on the operator of [`laplacian::robust_operator`]: the cotangent one, bit for bit, on
-//! clean meshes, the mollified intrinsic Delaunay one when a face makes the cotangent operator
-//! indefinite or its Cholesky fails; the kind is returned and named in the warnings. When the
-//! iteration runs out of restarts (or stalls on both operator powers), the best Ritz pairs of the
-//! last basis are returned instead of an error, with their true residuals, and a warning starting
-//! "not converged" ([`EigenPairs::num_converged`] counts the good ones), so one hard mesh does not
-//! stop a run.
-//!
-//! # Clustered and many-decade spectra (a coiled tube)
-//! A tube of radius `r` wound along a helix (`examples/bench_hard_meshes.rs`; 16 x 240 rings,
-//! `r = 0.02`, 12 turns, 3,842 vertices) has about 240 longitudinal modes below 41, then the
-//! first circumferential band, each mode doubled, packed just above `1 / r^2 = 2500`: the cut at
-//! `k = 300` falls inside a cluster of relative spacing about `3e-5`. The convergence of the pairs
-//! at the cut is governed by that relative gap, which no admissible (negative) shift widens,
-//! and a block larger than the cluster (about 480 values) is out of reach. Measured on it
-//! (2 shared cores, loaded): default 5.8 s (5 restarts), power 1 4.1 s, block 32 7.2 s, block 64
-//! 11.6 s, power 1 with basis 1,200 3.7 s, basis 1,600 24 s, against 0.7-1.0 s for smooth
-//! meshes of this size; the cluster costs restarts, not convergence, so the defaults stay.
-//! What does *fail* is different: a run stuck at "294 of 300" for 100 restarts (reproduced on
-//! the same tube with the shift at -1000) had every cluster pair converged and pairs 2-5, the
-//! smallest non-zero values `~(pi / length)^2`, five decades below `|sigma|`, at a floor of true
-//! residual 3e-8-7e-8: the shift-invert residual is amplified by about `(lambda - sigma) /
-//! lambda` in their true residual. Plain shift-invert now gives up after 20 restarts without
-//! progress, and [`smallest_eigenpairs`] then solves the stalled low pairs again on their own
-//! slice, with a shift scaled to them (see `resolve_low_end`); that run then converged (2.4e-9).
+//! clean meshes, the mollified intrinsic Delaunay one when a face makes it indefinite or its
+//! Cholesky fails. When the iteration runs out of restarts the best Ritz pairs are returned with
+//! their true residuals and a warning starting "not converged" ([`EigenPairs::num_converged`]), so
+//! one hard mesh does not stop a run.
 //!
 //! Hand-written because no Rust crate solves the generalized shift-invert problem over a sparse
-//! factorisation (faer has dense eigensolvers and sparse factorisations, not sparse eigensolvers).
-//!
-//! Meshes with at most [`EigenOptions::dense_below`] vertices, or where `k` is a large fraction of
-//! `n`, use the dense solver: `M^-1/2 L M^-1/2` (diagonal `M`) by faer's self-adjoint eigen.
-//! Asking for `k > n` pairs gives all `n` with a warning in [`EigenPairs::warnings`].
-//!
-//! Tuning (measured with `examples/bench_eigen.rs` on irregular unit-area tori, 2 shared cores):
-//! block size 16 with a basis of `5k/2 + 16` beat block 8/24 and bases `2k` (more restarts) and
-//! `3k` (quadratic orthogonalisation cost). Solving the right-hand-side block in two column
-//! halves with sequential kernels was about 3x faster than faer's parallel solve on 8-16 columns
-//! (now the interleaved solves, one column chunk per thread),
-//! and the tall-skinny products are split by rows for the same reason. Only block Lanczos was
-//! implemented; LOBPCG was not tried, and spectrum slicing looked unpromising: on a 10K mesh the
-//! lowest 100 pairs alone took 0.8 s against 1.9 s for all 300 (before the squared operator),
-//! so three slices of 100 would cost more. Windowed projection plus one
-//! conditional full pass (instead of two unconditional ones) and gated checkpoints cut the CPU
-//! time at k = 300 by about 1.75x at 3,000 vertices and 1.3x at 10,000, eigenvalues unchanged
-//! to 3e-14 relative; block 16 and basis
-//! `5k/2 + 16` were still best after that (block 24 and 32 needed more restarts; blocks 32 and
-//! 48 and bases 400, 500 and 900 were re-tried and slower), and with the squared operator
-//! (bases 720, 800 and 850 were slower at 10K; 720 needed a restart). A looser
-//! tolerance barely helps: at 1e-5 instead of 1e-8, 266 instead of 230 of 300 pairs had
-//! converged when the first basis was full, because the slow pairs are the poorly separated
-//! top of the wanted set. With the interleaved solves, blocks 12, 20, 24 (basis 792 and 816)
-//! and 32 (800 and 832) were re-tried on a 10K mesh and were slower (1.7-3.0 s against 1.25 s).
-//! Delaying every other block's full pass to do it with the next block's, as one product of
-//! twice the width, was tried and dropped: once Ritz vectors converge, one step without the full
-//! pass loses orthogonality along them (corrections of 1e-9), and the first basis no longer
-//! reached 1e-8; delaying only before convergence saved nothing measurable.
+//! factorisation. Block 16 and basis `5k/2 + 16` are measured defaults; the measurements, the
+//! clustered spectrum of a coiled tube, and what was tried and dropped (other blocks and bases,
+//! LOBPCG, spectrum slicing, delayed reorthogonalisation) are in `docs/benchmarks.md`.
 
 use crate::interleaved_llt::InterleavedLlt;
 use crate::laplacian::{self, OperatorKind};

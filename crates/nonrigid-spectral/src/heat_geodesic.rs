@@ -36,14 +36,9 @@
 //! symmetric: `d(i, j)` and `d(j, i)` come from different solves;
 //! [`HeatGeodesics::symmetric_matrix`] averages the two.
 //!
-//! Cost (example `bench_heat`, 1,600 farthest-point samples, 2 threads, CPU user+sys): on the
-//! 10,046-vertex `synth-50x24/T1.off` 1.5-1.8 s for the full `1600 x 1600` matrix (blocks of 16)
-//! against 4.0-4.7 s for fast marching, mean relative difference 0.86% (95th percentile 2.2%); on
-//! the unit icosphere of 10,242 vertices 1.6-2.1 s against 2.9-3.2 s, mean error against the
-//! great-circle distance 0.75% (fast marching: 0.12%). About 80% of it is faer's triangular solves
-//! (faer picks its simplicial factorisation here; forcing the supernodal one was no faster), the
-//! rest the per-face gradient and divergence. Blocks of 16 sources measured faster than 32-256 (the
-//! `n x 16` right-hand side stays in cache).
+//! Sources go in blocks of 16 (the `n x 16` right-hand side stays in cache; larger blocks were
+//! slower). Cost and accuracy against fast marching and great-circle distances (example
+//! `bench_heat`) are in `docs/benchmarks.md`.
 
 use crate::laplacian::{self, OperatorKind};
 use crate::SpectralError;

@@ -17,7 +17,7 @@
 //! operations in the same order, so the bins are bit-identical to the scalar [`pair_bin`];
 //! detected at run time, scalar otherwise), and the pair indices come from a buffered ChaCha
 //! stream that reproduces `random_range` exactly. These made the per-shape LSF pass about four
-//! times as fast without changing one count (see the `sv_lsf` module doc).
+//! times as fast without changing one count (`docs/benchmarks.md`).
 
 use kiddo::{immutable::float::kdtree::ImmutableKdTree, SquaredEuclidean};
 use rand::{Rng, RngCore, SeedableRng};

@@ -6,10 +6,10 @@
 //!    scaled into a sphere of diameter 1 (centre and radius of the mesh's minimum bounding
 //!    sphere).
 //! 2. At every point a sphere of interest (SOI) with its own radius drawn from U[0.01, 0.15]
-//!    (per point, not per shape: the paper's "radius of each SOI is randomly selected", card 1
-//!    step 2); its 625-D LSF, the surflet-pair histogram of Wahl et al. 2003 ([`lsf`]). An SOI
-//!    with fewer than `min_neighbours` = 8 other points grows to its 8 nearest (our choice: at
-//!    r = 0.01 most SOIs would otherwise hold only their centre).
+//!    (per point, not per shape: the paper's "radius of each SOI is randomly selected"); its
+//!    625-D LSF, the surflet-pair histogram of Wahl et al. 2003 ([`lsf`]). An SOI with fewer than
+//!    `min_neighbours` = 8 other points grows to its 8 nearest (our choice: at r = 0.01 most SOIs
+//!    would otherwise hold only their centre).
 //! 3. PCA 625 -> 64 fitted on 50,000 LSF rows sampled evenly over the shapes (not whitened);
 //!    the projection uses the histograms' sparse pair counts ([`SparseProjector`]).
 //! 4. A diagonal GMM ([`nonrigid_encode::gmm`], k-means initialised) of 1,000 components on
@@ -22,45 +22,12 @@
 //!    N - 1) fitted on the database's super vectors, then cosine distance. The paper's
 //!    -(c+1)/2 ranks exactly as 1 - c.
 //!
-//! **Pair rule.** The LSF's pair set is the largest unknown (card 1, step 3). We compared
-//! all pairs inside the SOI (sampled down to 2,000, delta / 2r) with centre-to-neighbour pairs
-//! (delta / r) on a synthetic benchmark (nonrigid-synth, 10 classes x 6 models, 3,000
-//! vertices, 59 meshes; `SvLsfParams::small()`: 1,000 points, K = 32; example
-//! `sv_lsf_bench`):
-//!
-//! | rule             | run           | NN     | FT     | ST     | DCG    |
-//! |------------------|---------------|--------|--------|--------|--------|
-//! | all pairs        | SV-LSF        | 0.9492 | 0.8297 | 0.9653 | 0.9306 |
-//! | all pairs        | SV-LSF_kpca50 | 0.9492 | 0.7932 | 0.9483 | 0.9263 |
-//! | centre-neighbour | SV-LSF        | 0.9153 | 0.8042 | 0.9280 | 0.9184 |
-//! | centre-neighbour | SV-LSF_kpca50 | 0.8983 | 0.7119 | 0.8958 | 0.8738 |
-//!
-//! All pairs wins on every measure and is the default ([`PairRule::AllPairs`]); it costs about
-//! 2.5 times as much per shape.
-//!
-//! **Speed.** The LSF pass is the per-shape cost that scales with the database. Timed with the
-//! `sv_lsf_bench` example's `time` mode (one thread, thread CPU time, 2 synthetic 10K-vertex
-//! shapes, 5,000 points, all pairs, `max_pairs` 2,000: 7.66 M pairs per shape), on the shared
-//! 2-core machine (Xeon with AVX2):
-//!
-//! | version                                           | pair counts / shape | load |
-//! |---------------------------------------------------|---------------------|------|
-//! | first version (kiddo query, scalar bin, `random_range`) | 0.91 s        | 5.8  |
-//! | branch-free scalar bin                            | 0.60 s              | 7.0  |
-//! | + AVX2 4-pair kernel, SoA gather, buffered draws  | 0.27 s              | 3.0  |
-//! | + grid queries, reused per-thread buffers         | 0.21-0.30 s         | 2.5-3.3 |
-//!
-//! Every step left the pair counts bit-identical (the example prints a checksum of all counts:
-//! `95461d80b364dfdf` for `2 1 10000 time` before and after), so accuracy is unchanged; the
-//! small benchmark above reproduces its table to the fourth decimal. The sparse projection
-//! adds 0.03-0.06 s. At about 0.3 s of CPU per shape the 1,200 SHREC'15 meshes need about
-//! 6 CPU-minutes of LSF, 3 minutes on two free cores; in the whole pipeline on the loaded
-//! machine (load 3) the LSF stage took 0.30 s of wall time per shape (10 x 6, 5,000 points:
-//! 17.6 s for 59 shapes), 6 minutes at 1,200 shapes, against 1.26 s (25 minutes, load 5)
-//! before. Halving `max_pairs` to 1,000 saved only a fifth of the LSF stage (a third of the
-//! cost is per SOI, not per pair) and scored lower on the 5,000-point benchmark (10 x 6, 3,000
-//! vertices, K = 256: SV-LSF NN/FT/ST/DCG 0.9661/0.9051/0.9610/0.9649 with 2,000 pairs against
-//! 0.9492/0.8992/0.9729/0.9598 with 1,000), so it stays 2,000.
+//! **Pair rule.** The LSF's pair set is the largest unknown (card 1, step 3): all pairs inside
+//! the SOI (sampled down to `max_pairs` = 2,000, delta / 2r; [`PairRule::AllPairs`], the default)
+//! or centre-to-neighbour pairs (delta / r). All pairs scored higher on every measure of a small
+//! synthetic benchmark (example `sv_lsf_bench`) at about 2.5 times the cost; the table, the
+//! `max_pairs` experiment and the LSF pass's speed history are in `docs/benchmarks.md`, the
+//! choices in `docs/methods.md`.
 //!
 //! **Caching.** A shape's LSF-625 is 5,000 x 625 f32 (12.5 MB, 15 GB for 1,200 shapes), too
 //! much for a per-mesh cache, so the PCA sample is recomputed for the few SOIs it needs (a
