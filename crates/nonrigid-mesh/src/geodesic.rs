@@ -27,8 +27,7 @@
 //! distance matrix share them and recompute no geometry. The front is a 4-ary indexed heap
 //! with decrease-key; a newly reached vertex's records are prefetched, as they are read when it
 //! is popped and a large mesh's records do not fit the L2 cache. Per-solve buffers are reused
-//! per thread. Together these made a solve 1.15x to 1.4x cheaper in CPU time than the first
-//! version, with identical results (`GEODESIC_ONESHOT=1` in `benches/geodesic.rs` measures it).
+//! per thread (`benches/geodesic.rs`; figures in `docs/benchmarks.md`).
 //! [`GeodesicSolver::matrix`] runs one solve per point in parallel (rayon) and stops each solve
 //! once all requested points are final. Hand-written: no maintained Rust crate offers fast
 //! marching on triangle meshes.

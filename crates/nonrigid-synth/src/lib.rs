@@ -8,11 +8,11 @@
 //!
 //! 1. a class is a procedural body plan ([`plan`], [`catalogue`]): bones with lengths, radius
 //!    profiles, joint limits and a few rigid extras;
-//! 2. a pose ([`pose`](mod@pose)) samples joint angles within the limits, so bone lengths are kept;
-//!    topology-changed members bring the tip of one part onto another;
-//! 3. the surface ([`field`], [`polygonise`](mod@polygonise)) is a smooth union of the bones' primitives,
-//!    polygonised by marching tetrahedra (closed 2-manifold by construction) at a grid spacing
-//!    chosen to hit the target vertex count within 10%, then relaxed;
+//! 2. a pose ([`pose`](mod@pose)) samples joint angles within the limits, so bone lengths are
+//!    kept; topology-changed members bring the tip of one part onto another;
+//! 3. the surface ([`field`], [`polygonise`](mod@polygonise)) is a smooth union of the bones'
+//!    primitives, polygonised by marching tetrahedra (closed 2-manifold by construction) at a
+//!    grid spacing chosen to hit the target vertex count within 10%, then relaxed;
 //! 4. each mesh is checked (watertight, one component, the class's genus, or a different one for
 //!    topology-changed members; no degenerate faces) and regenerated from a new pose if not;
 //! 5. a seeded random rotation, translation and scale is applied, and the models are written in
