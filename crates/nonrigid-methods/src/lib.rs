@@ -19,6 +19,7 @@ pub mod baselines;
 pub mod compact_bof_hks;
 pub mod family;
 pub mod fvf;
+pub mod hapt;
 pub mod lai;
 pub mod registry;
 pub mod sg;

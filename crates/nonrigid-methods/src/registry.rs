@@ -328,6 +328,7 @@ pub fn families() -> Vec<Box<dyn Family>> {
         crate::baselines::d2_family(),
         crate::compact_bof_hks::family(),
         crate::fvf::family(),
+        crate::hapt::family(),
         crate::lai::family(),
         crate::sg::family(),
         crate::sv_lsf::family(),

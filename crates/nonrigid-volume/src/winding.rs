@@ -46,6 +46,7 @@ use nonrigid_mesh::trimesh::{cross, dot, norm, sub};
 use nonrigid_mesh::TriMesh;
 use rayon::prelude::*;
 use std::f64::consts::PI;
+use std::ops::Range;
 
 /// Most triangles in a leaf of the hierarchy.
 pub const LEAF_SIZE: usize = 8;
@@ -103,6 +104,8 @@ struct Node {
     area_vector: [f64; 3],
     /// `sum_t a_t n_t (x_t - centre)^T`, row-major.
     moment: [[f64; 3]; 3],
+    /// `u_k = sum_i Q[i][i][k]` and `t_i = sum_j Q[i][j][j]` (precomputed contractions).
+    contractions: [[f64; 3]; 2],
     /// `Q[i][j][k] = sum_t a_t n_t,i \int_t (x - centre)_j (x - centre)_k dA / a_t`.
     quadratic: [[[f64; 3]; 3]; 3],
     /// Triangles `start..end` of the reordered list.
@@ -173,13 +176,11 @@ impl WindingNumberTree {
                     dmd += d[i] * dot(*row, d);
                 }
                 let q = &node.quadratic;
-                let mut u_dot = 0.0;
-                let mut t_dot = 0.0;
+                let u_dot = dot(node.contractions[0], d);
+                let t_dot = dot(node.contractions[1], d);
                 let mut cubic = 0.0;
                 for i in 0..3 {
                     for j in 0..3 {
-                        u_dot += q[i][i][j] * d[j];
-                        t_dot += d[i] * q[i][j][j];
                         cubic += d[i] * d[j] * dot(q[i][j], d);
                     }
                 }
@@ -237,14 +238,15 @@ impl WindingNumberTree {
     /// Writes the winding number at every voxel centre inside the mesh's bounding box into
     /// `grid.values`, and 0 at the others (outside the convex hull, see the module doc).
     ///
-    /// The box is visited in blocks of [`BLOCK`]^3 voxels. A block that no triangle comes near
-    /// (within the ball around the block's centre holding its voxel centres, by
-    /// [`WindingNumberTree::clear_of_surface`]) and whose centre has `|w| < 0.1` or `|w| > 0.9`
-    /// gets its centre's value at every voxel: `w` is harmonic off the surface and, for a closed
-    /// mesh, constant on that ball, so only the hierarchy's own error (module doc) separates the
-    /// two. For a mesh with holes `w` varies smoothly there, and the 0.4 margin to the threshold
-    /// keeps the classification. Other blocks are evaluated voxel by voxel. Far inside and far
-    /// outside, this evaluates one point per block instead of 64.
+    /// The box is visited in blocks of [`BLOCK`]^3 voxels, in parallel over z-slabs of blocks. A
+    /// block that no triangle comes near (within the ball around the block's centre holding its
+    /// voxel centres, by [`WindingNumberTree::clear_of_surface`]) and whose centre has
+    /// `|w| < 0.1` or `|w| > 0.9` gets its centre's value at every voxel: `w` is harmonic off the
+    /// surface and, for a closed mesh, constant on that ball, so only the hierarchy's own error
+    /// (module doc) separates the two. For a mesh with holes `w` varies smoothly there, and the
+    /// 0.4 margin to the threshold keeps the classification. Other blocks are split in eight
+    /// and tried again, down to single voxels, which are evaluated. Far inside and far outside
+    /// this evaluates one point per 64 voxels, and next to the surface one per 8 where it can.
     pub fn fill_grid(&self, grid: &mut VoxelGrid) {
         let [nx, ny, nz] = grid.dims;
         let (origin, side) = (grid.origin, grid.side);
@@ -256,14 +258,18 @@ impl WindingNumberTree {
             first.min(n)..(last as usize).max(first.min(n))
         };
         let (xs, ys, zs) = (range(0, nx), range(1, ny), range(2, nz));
-        let centre = |i: usize, a: usize| origin[a] + (i as f64 + 0.5) * side;
         grid.values.fill(0.0);
         if xs.is_empty() || ys.is_empty() || zs.is_empty() {
             return;
         }
         let slab = nx * ny;
-        let first = zs.start * slab;
-        grid.values[first..zs.end * slab]
+        let lattice = Lattice {
+            origin,
+            side,
+            nx,
+            slab,
+        };
+        grid.values[zs.start * slab..zs.end * slab]
             .par_chunks_mut(BLOCK * slab)
             .enumerate()
             .for_each(|(b, slabs)| {
@@ -273,41 +279,76 @@ impl WindingNumberTree {
                     let j1 = (j0 + BLOCK).min(ys.end);
                     for i0 in xs.clone().step_by(BLOCK) {
                         let i1 = (i0 + BLOCK).min(xs.end);
-                        let mid = [
-                            0.5 * (centre(i0, 0) + centre(i1 - 1, 0)),
-                            0.5 * (centre(j0, 1) + centre(j1 - 1, 1)),
-                            0.5 * (centre(k0, 2) + centre(k1 - 1, 2)),
-                        ];
-                        let spans = [i1 - i0, j1 - j0, k1 - k0].map(|n| (n - 1) as f64 * side);
-                        let reach = 0.5 * dot(spans, spans).sqrt();
-                        let mut filled = false;
-                        if self.clear_of_surface(mid, reach) {
-                            let w = self.at(mid);
-                            if !(0.1..=0.9).contains(&w.abs()) {
-                                for k in k0..k1 {
-                                    for j in j0..j1 {
-                                        let row = (k - k0) * slab + j * nx;
-                                        slabs[row + i0..row + i1].fill(w as f32);
-                                    }
-                                }
-                                filled = true;
-                            }
-                        }
-                        if !filled {
-                            for k in k0..k1 {
-                                for j in j0..j1 {
-                                    let row = (k - k0) * slab + j * nx;
-                                    for i in i0..i1 {
-                                        let p = [centre(i, 0), centre(j, 1), centre(k, 2)];
-                                        slabs[row + i] = self.at(p) as f32;
-                                    }
-                                }
-                            }
-                        }
+                        self.fill_block(&lattice, slabs, k0, [i0..i1, j0..j1, k0..k1]);
                     }
                 }
             });
     }
+
+    /// Fills the voxels `block` (x, y, z ranges) of the z-slabs `slabs` that begin at slice
+    /// `first_slice` (see [`WindingNumberTree::fill_grid`]).
+    fn fill_block(
+        &self,
+        lattice: &Lattice,
+        slabs: &mut [f32],
+        first_slice: usize,
+        block: [Range<usize>; 3],
+    ) {
+        let centre = |i: usize, a: usize| lattice.origin[a] + (i as f64 + 0.5) * lattice.side;
+        let [xs, ys, zs] = &block;
+        let spans = [xs.len(), ys.len(), zs.len()];
+        let at =
+            |i: usize, j: usize, k: usize| (k - first_slice) * lattice.slab + j * lattice.nx + i;
+        if spans.iter().all(|&n| n <= 1) {
+            let p = [
+                centre(xs.start, 0),
+                centre(ys.start, 1),
+                centre(zs.start, 2),
+            ];
+            slabs[at(xs.start, ys.start, zs.start)] = self.at(p) as f32;
+            return;
+        }
+        let mid =
+            [0, 1, 2].map(|a| 0.5 * (centre(block[a].start, a) + centre(block[a].end - 1, a)));
+        let extent = spans.map(|n| (n - 1) as f64 * lattice.side);
+        if self.clear_of_surface(mid, 0.5 * dot(extent, extent).sqrt()) {
+            let w = self.at(mid);
+            if !(0.1..=0.9).contains(&w.abs()) {
+                for k in zs.clone() {
+                    for j in ys.clone() {
+                        slabs[at(xs.start, j, k)..at(xs.end, j, k)].fill(w as f32);
+                    }
+                }
+                return;
+            }
+        }
+        let halves = |r: &Range<usize>| {
+            let m = r.start + r.len().div_ceil(2);
+            [r.start..m, m..r.end]
+        };
+        for z in halves(zs) {
+            for y in halves(ys) {
+                for x in halves(xs) {
+                    if !(x.is_empty() || y.is_empty() || z.is_empty()) {
+                        self.fill_block(
+                            lattice,
+                            slabs,
+                            first_slice,
+                            [x.clone(), y.clone(), z.clone()],
+                        );
+                    }
+                }
+            }
+        }
+    }
+}
+
+/// Where a grid's voxels are, for [`WindingNumberTree::fill_block`].
+struct Lattice {
+    origin: [f64; 3],
+    side: f64,
+    nx: usize,
+    slab: usize,
 }
 
 /// Builds the subtree over `tris` (which it reorders), appending nodes; returns the node index.
@@ -377,6 +418,10 @@ fn build(tris: &mut [[[f64; 3]; 3]], offset: usize, beta: f64, nodes: &mut Vec<N
         radius: radius2.sqrt(),
         area_vector,
         moment,
+        contractions: [
+            [0, 1, 2].map(|k| (0..3).map(|i| quadratic[i][i][k]).sum()),
+            [0, 1, 2].map(|i| (0..3).map(|j| quadratic[i][j][j]).sum()),
+        ],
         quadratic,
         start: offset as u32,
         end: (offset + tris.len()) as u32,
