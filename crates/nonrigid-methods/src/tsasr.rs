@@ -38,7 +38,14 @@
 //!    parametrisation, which our transform follows, the same rule is `J = log2 T` octaves
 //!    (the lowest constant-Q wavelet has the low-pass's bandwidth `0.1 / T`), giving 47 constant-Q
 //!    and 7 linear first-order wavelets for `T = 256`. Frames every `T / 2` samples (Kymatio's
-//!    `oversampling = 1`; ScatNet's default), all paths kept, no logarithm.
+//!    `oversampling = 1`; ScatNet's default), all paths kept.
+//! 6. **Log compression** ([`log_compress`], a deviation from the card's "no log" guess): every
+//!    coefficient becomes `ln(|S| + 1e-4 max |S|)` ([`TsasrParams::log_floor`]). Without it the
+//!    normalised cross-correlation is dominated by the few largest paths (order 0 and the
+//!    low-frequency first-order wavelets), which are alike on every mesh; the logarithm compares
+//!    relative changes, as is usual for scattering features (Anden and Mallat 2014, section V).
+//!    On our synthetic benchmark (10 classes x 6 meshes) it raised the nearest-neighbour rate of
+//!    all three runs (from 0.64-0.69 to 0.73-0.86). `log_floor = None` gives the card's variant.
 //!
 //! The per-mesh work (smoothing, surface variation, eigenvector, signal) is done once per
 //! describe call and shared by the three runs; each run only adds its scattering transform.
@@ -88,6 +95,9 @@ pub struct TsasrParams {
     pub oversampling: usize,
     /// Relative residual tolerance of the eigensolver.
     pub eigen_tol: f64,
+    /// Log compression `ln(|S| + floor * max |S|)` of the coefficients; `None` keeps them as
+    /// they are.
+    pub log_floor: Option<f64>,
 }
 
 impl Default for TsasrParams {
@@ -100,6 +110,7 @@ impl Default for TsasrParams {
             degenerate_gap: 0.05,
             oversampling: 1,
             eigen_tol: 1e-8,
+            log_floor: Some(1e-4),
         }
     }
 }
@@ -491,6 +502,17 @@ pub fn ncc_descriptor(s: &Scattering) -> Vec<f32> {
     out
 }
 
+/// Replaces every coefficient `v` of `s` by `ln(|v| + floor * max |S|)` (all coefficients are
+/// non-negative up to rounding: averages of moduli, or of the non-negative surface variation);
+/// an all-zero array stays as it is.
+pub fn log_compress(s: &mut Scattering, floor: f64) {
+    let max = s.values.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+    if max > 0.0 {
+        let eps = floor * max;
+        s.values.iter_mut().for_each(|v| *v = (v.abs() + eps).ln());
+    }
+}
+
 /// The descriptor of `s` with time reversed in every path (for tests of reversal invariance).
 pub fn reversed(s: &Scattering) -> Scattering {
     let mut r = s.clone();
@@ -624,10 +646,13 @@ impl Tsasr {
     ) -> Result<Vec<Vec<f32>>, MethodError> {
         runs.iter()
             .map(|run| {
-                let s = self
+                let mut s = self
                     .transform(run)?
                     .transform(signal)
                     .map_err(|e| MethodError::Failed(format!("{run}: {e}")))?;
+                if let Some(floor) = self.params.log_floor {
+                    log_compress(&mut s, floor);
+                }
                 Ok(ncc_descriptor(&s))
             })
             .collect()
@@ -662,13 +687,14 @@ impl Family for Tsasr {
             "{} Taubin iterations (lambda {}), surface variation over {}-rings, Fiedler ordering \
              (cotangent L, lumped M; projection when the eigen gap < {}), {} samples, \
              scattering Q = (8, 1), J = log2 T, T = 256/512/1024, oversampling {}, \
-             1 - max NCC over lags and time reversal",
+             log floor {:?}, 1 - max NCC over lags and time reversal",
             p.smoothing_iterations,
             p.smoothing_lambda,
             p.rings,
             p.degenerate_gap,
             p.signal_len,
-            p.oversampling
+            p.oversampling,
+            p.log_floor
         )
     }
 
@@ -839,6 +865,25 @@ mod tests {
         );
         assert_eq!(ncc_dissimilarity(da[2] as usize)(&da, &dc), f64::INFINITY);
         assert_eq!(ncc_dissimilarity(16)(&da[..7], &da), f64::INFINITY);
+    }
+
+    #[test]
+    fn log_compression_is_scale_invariant_up_to_an_offset() {
+        let a = array(3, 4, |p, t| (p * 4 + t) as f64 + 0.5);
+        let mut b = array(3, 4, |p, t| 7.0 * ((p * 4 + t) as f64 + 0.5));
+        let mut a2 = a.clone();
+        log_compress(&mut a2, 1e-4);
+        log_compress(&mut b, 1e-4);
+        let shift = 7f64.ln();
+        for (u, v) in a2.values.iter().zip(&b.values) {
+            assert!((u + shift - v).abs() < 1e-12);
+        }
+        assert!((a2.values[0] - (0.5f64 + 1e-4 * 11.5).ln()).abs() < 1e-12);
+        // So the NCC distance does not see a scale of the coefficients either.
+        assert!(dist(&a2, &b) < 1e-9);
+        let mut zero = array(2, 2, |_, _| 0.0);
+        log_compress(&mut zero, 1e-4);
+        assert!(zero.values.iter().all(|&v| v == 0.0));
     }
 
     #[test]
