@@ -312,3 +312,61 @@ fn small_eigenvalues_stalled_by_a_far_shift_are_solved_again_on_their_own_slice(
         assert!((a - b).abs() <= 1e-7 * b.abs().max(1.0), "{a} vs {b}");
     }
 }
+
+#[test]
+fn robust_heat_geodesics_on_a_damaged_sphere_follow_great_circles() {
+    // Five zero-area faces and a collapsed edge barely change the sphere: the heat distances on
+    // the robust operator must still be the great-circle distances to the heat method's O(h).
+    let m = sphere_with_zero_area_faces(5);
+    let hg = HeatGeodesics::new(&m).unwrap();
+    assert_eq!(hg.operator_kind(), OperatorKind::RobustIntrinsicDelaunay);
+    assert!(hg.operator_reason().is_some());
+    let unit = |p: [f64; 3]| {
+        let r = (p[0] * p[0] + p[1] * p[1] + p[2] * p[2]).sqrt();
+        p.map(|x| x / r)
+    };
+    let all: Vec<usize> = (0..m.num_vertices()).collect();
+    let sources = [7, 200, 500];
+    let d = hg.distances(&sources, &all).unwrap();
+    let (mut sum, mut count) = (0.0, 0usize);
+    for (i, &s) in sources.iter().enumerate() {
+        let ps = unit(m.positions[s]);
+        for &v in &all {
+            let pv = unit(m.positions[v]);
+            let exact = (ps[0] * pv[0] + ps[1] * pv[1] + ps[2] * pv[2])
+                .clamp(-1.0, 1.0)
+                .acos();
+            if exact > 0.4 {
+                sum += (d[i * all.len() + v] - exact).abs() / exact;
+                count += 1;
+            }
+        }
+    }
+    let mean = sum / count as f64;
+    assert!(mean < 0.05, "mean relative error {mean}");
+}
+
+#[test]
+fn the_cache_keeps_the_cotangent_key_and_stores_robust_results_apart() {
+    use nonrigid_mesh::cache::DiskCache;
+    use nonrigid_spectral::eigen::robust_eigenpairs_cached;
+    let dir = std::env::temp_dir().join(format!("nonrigid-robust-cache-{}", std::process::id()));
+    let cache = DiskCache::new(dir.clone());
+    let opts = EigenOptions::with_k(8);
+    // Clean: stored under the key used before the robust choice existed.
+    let clean = icosphere(2);
+    let (p, kind) = robust_eigenpairs_cached(&clean, &opts, &cache).unwrap();
+    assert_eq!(kind, OperatorKind::Cotangent);
+    let old_key = format!("{}|cotangent|{}", clean.content_hash(), opts.cache_key());
+    assert_eq!(cache.get::<EigenPairs>("eigen", &old_key), Some(p.clone()));
+    // Damaged: a robust result, not under the cotangent key, identical cold and warm.
+    let bad = sphere_with_zero_area_faces(5);
+    let (cold, kind) = robust_eigenpairs_cached(&bad, &opts, &cache).unwrap();
+    assert_eq!(kind, OperatorKind::RobustIntrinsicDelaunay);
+    let (warm, kind2) = robust_eigenpairs_cached(&bad, &opts, &cache).unwrap();
+    let bad_key = format!("{}|cotangent|{}", bad.content_hash(), opts.cache_key());
+    let _ = std::fs::remove_dir_all(&dir);
+    assert_eq!((cold.clone(), kind), (warm, kind2));
+    assert!(cold.values[0].abs() < 1e-8 && cold.values[1] > 1.0);
+    assert!(cache.get::<EigenPairs>("eigen", &bad_key).is_none());
+}
