@@ -30,7 +30,7 @@ pub struct SynthArgs {
     /// Seed of every random step (same arguments, same bytes).
     #[arg(long, default_value_t = SynthParams::default().seed)]
     seed: u64,
-    /// Output folder (T<i>.off, test.cla, meta.json).
+    /// Output folder (`T<i>.off`, `test.cla`, `meta.json`).
     #[arg(long, default_value = DEFAULT_OUT)]
     out: PathBuf,
     /// No progress bar or summary.

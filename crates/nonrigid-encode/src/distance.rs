@@ -1,6 +1,6 @@
 //! Descriptor distances used by the SHREC'15 methods, in one place: L1 (FVF eq. 19, SPH, HAPT),
 //! L2 and correlation (SNU), cosine (SV-LSF), chi-square and histogram intersection (bag of
-//! features), Jeffreys divergence (HAPT, [Jef46]). All accumulate in f64.
+//! features), Jeffreys divergence (HAPT, \[Jef46\]). All accumulate in f64.
 
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};

@@ -7,7 +7,7 @@
 //! * eq. 18: `Gamma = [u_1 .. u_K, v_1 .. v_K]`, `2 K d` values (all mean blocks, then all
 //!   variance blocks).
 //!
-//! FVF uses no normalisation [seed]; Perronnin 2010's power (p = 1/2) and L2 steps are optional.
+//! FVF uses no normalisation \[seed\]; Perronnin 2010's power (p = 1/2) and L2 steps are optional.
 //! Sums run in f64 over the stored posteriors of each point, per fixed block of `BLOCK` rows,
 //! blocks added in row order.
 //!
@@ -127,7 +127,7 @@ pub fn encode_sparse(g: &Gmm, x: &Features, p: &FisherParams) -> Result<Vec<f32>
 
 /// Fisher vectors of 1-D data against one mixture, its constants prepared once (FVF encodes
 /// every shape's layer against the same GMM): eqs. 16-17 accumulated per lane of
-/// [`batch_rows_1d`], lanes summed in order at the end.
+/// `batch_rows_1d`, lanes summed in order at the end.
 pub struct Fisher1d {
     k: usize,
     dense: Dense1,

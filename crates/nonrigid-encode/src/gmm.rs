@@ -18,7 +18,7 @@
 //!   Each pruned attempt first probes a fixed prefix of the rows: a failed full attempt costs
 //!   several product passes, and on real LSF features the bounds rarely prune.
 //! * 1-D data (the FVF layers) skips both: every component is scored exactly in f64, eight
-//!   values at a time in the lanes of one register ([`batch_rows_1d`], a branch-free `exp`), in
+//!   values at a time in the lanes of one register (`batch_rows_1d`, a branch-free `exp`), in
 //!   a pass that also accumulates the M-step statistics, so EM stores no posteriors.
 //! * Convergence on the mean per-point log-likelihood.
 //!

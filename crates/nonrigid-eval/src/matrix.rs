@@ -107,7 +107,7 @@ impl DistMatrix {
     }
 
     /// The matrix with rows and columns reordered: entry (i, j) of the result is entry
-    /// (perm[i], perm[j]) of `self`.
+    /// `(perm[i], perm[j])` of `self`.
     pub fn permuted(&self, perm: &[usize]) -> DistMatrix {
         DistMatrix::from_fn(perm.len(), |i, j| self.get(perm[i], perm[j]))
     }

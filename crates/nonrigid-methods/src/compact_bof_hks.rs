@@ -1,6 +1,6 @@
 //! CompactBoFHKS-{4D,5D,10D,19D} (ElNaghy; SHREC'15 paper, section 5.2): a bag of features of
 //! compact, L2-normalised heat kernel signatures, after Bronstein, Bronstein, Guibas and
-//! Ovsjanikov 2011 ("Shape Google", [BBGO09]).
+//! Ovsjanikov 2011 ("Shape Google", \[BBGO09\]).
 //!
 //! Recipe (paper 5.2, eqs. 1-3, with `shared/methods/cards.md` card 8):
 //! 1. HKS (eq. 1) from the shared `k = 300` eigenpairs, `m = 100` log-spaced times in

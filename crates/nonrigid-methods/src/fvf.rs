@@ -7,15 +7,15 @@
 //!    Guibas 2009), SI-HKS on the same grid, 6 lowest frequencies including DC (Bronstein and
 //!    Kokkinos 2010), and WKS (100 energies, Aubry, Schlickewei and Cremers 2011, their public
 //!    `compute_WKS.m`, the "original codes" the paper says were used).
-//! 2. Each descriptor dimension is a "layer" [seed]; the dictionary is one 1-D GMM with K = 38
+//! 2. Each descriptor dimension is a "layer" \[seed\]; the dictionary is one 1-D GMM with K = 38
 //!    components per layer (diagonal GMM of [`nonrigid_encode::gmm`], fitted by EM), fitted only
-//!    on the vertices of the **first 29 models of the database by row order** [seed].
+//!    on the vertices of the **first 29 models of the database by row order** \[seed\].
 //! 3. Per shape and layer, the Fisher vector of eqs. 15-18 ([`nonrigid_encode::fisher::encode`],
-//!    no power or L2 normalisation [seed]), `2K` values; layers concatenated (`2KD` in all:
+//!    no power or L2 normalisation \[seed\]), `2K` values; layers concatenated (`2KD` in all:
 //!    7600 for HKS/WKS, 456 for SI-HKS).
 //! 4. Distance: L1 (eq. 19).
 //!
-//! HKS scale [guess]: the HKS is multiplied by the mesh's surface area `A` ([`layer_values`]).
+//! HKS scale \[guess\]: the HKS is multiplied by the mesh's surface area `A` ([`layer_values`]).
 //! With the per-mesh time grid above, `A h(x, t)` is exactly the HKS of the mesh scaled to unit
 //! area (scaling areas by `c` divides the eigenvalues by `c`, multiplies the times by `c` and
 //! divides `phi^2` by `c`), the reading `crate::lai` takes too. The raw HKS scales as `1 / A` and

@@ -7,7 +7,7 @@
 //!   multiplying by the area `A` makes it scale invariant. L2 distance.
 //! * **WKS**: the mean over vertices of the WKS (100 energies, Aubry, Schlickewei and Cremers
 //!   2011, already area-normalised). L2 distance.
-//! * **SA** (surface area, [PSea14], whose definition could not be read): the total area of the
+//! * **SA** (surface area, \[PSea14\], whose definition could not be read): the total area of the
 //!   mesh scaled into its unit bounding sphere, `A / R^2`, a scalar; distance `|a - b|`. (The area
 //!   after normalising to unit area would be constant, hence the bounding-sphere normalisation.)
 //! * **Multi-Feature** (eqs. 11-13): on a labelled reference benchmark (never the evaluated

@@ -8,7 +8,7 @@
 //! `theta = 1 / (lambda - sigma)`, so the smallest `lambda` are the largest, best separated `theta`.
 //! `K` is factored once by faer's sparse Cholesky (simplicial, AMD ordering); each Lanczos step
 //! solves for a whole block of right-hand sides in one sweep of the factor
-//! ([`crate::interleaved_llt`]).
+//! (`crate::interleaved_llt`).
 //!
 //! The Krylov basis is built by block Lanczos (Golub and Underwood 1977) with full
 //! reorthogonalisation: each new block is projected on the three-term window (or the whole kept
@@ -29,7 +29,7 @@
 //! keeping `theta_1 / theta_k` near 21; power 1 is used when a caller's shift would spread them by
 //! more than 100, and when the squared operator stalls (two restarts that converge nothing new).
 //! A restart that leaves at most one block of pairs above the tolerance, by less than 100x, grows
-//! the basis by one more block instead ([`EXTENSION_BLOCKS`]); Rayleigh-Ritz checkpoints between
+//! the basis by one more block instead (`EXTENSION_BLOCKS`); Rayleigh-Ritz checkpoints between
 //! restarts are taken only when the convergence rate predicts all `k` pairs.
 //!
 //! **Convergence** is declared on the *true* residual of each wanted pair,
