@@ -2,6 +2,10 @@
 //! needles, noisy sphere, non-manifold book) and prints the operator chosen, the restarts, the
 //! converged count and the largest residual.
 //!
+//! `--helix SEGMENTS,RINGS,TURNS,COIL,PITCH,R` builds another tube; `--block`, `--basis`,
+//! `--power`, `--sigma` override the solver defaults; `--check A.off,B.off` only prints the
+//! operator choice ([`nonrigid_spectral::laplacian::cotangent_hazard`]) of each file.
+//!
 //! ```text
 //! cargo run --release -p nonrigid-spectral --example bench_hard_meshes -- [--k 300] [--case spring]
 //! ```
@@ -25,6 +29,20 @@ fn main() {
         match args[i].as_str() {
             "--k" => k = v.parse().expect("--k"),
             "--case" => case = v,
+            "--check" => {
+                // Only report the operator choice for each listed mesh file.
+                for path in v.split(',') {
+                    let mesh = nonrigid_mesh::io::read_mesh(std::path::Path::new(path))
+                        .expect("read mesh");
+                    let hazard =
+                        nonrigid_spectral::laplacian::cotangent_hazard(&mesh).expect("valid mesh");
+                    println!(
+                        "{path}: {}",
+                        hazard.as_deref().unwrap_or("cotangent is safe")
+                    );
+                }
+                return;
+            }
             "--block" => opts.block_size = v.parse().expect("--block"),
             "--basis" => opts.max_basis = v.parse().expect("--basis"),
             "--power" => opts.power = v.parse().expect("--power"),
