@@ -145,8 +145,8 @@ fn unknown_and_unimplemented_runs_are_refused() {
     let mut opts = options(db.path(), out.path());
     opts.runs = RunSelection::parse("NoSuchRun");
     assert!(matches!(run_track(&opts), Err(TrackError::UnknownRun(_))));
-    // A Table 1 run that no family makes (HAPT is not part of this project's plan yet).
-    opts.runs = RunSelection::parse("HAPT_run1");
+    // A Table 1 run that no family makes yet.
+    opts.runs = RunSelection::parse("SID-1");
     assert!(matches!(
         run_track(&opts),
         Err(TrackError::NotImplemented(_))
