@@ -13,8 +13,7 @@
 #[path = "../tests/hard_meshes/mod.rs"]
 mod hard_meshes;
 
-use nonrigid_spectral::eigen::{smallest_eigenpairs, EigenOptions};
-use nonrigid_spectral::laplacian::cotangent;
+use nonrigid_spectral::eigen::{robust_eigenpairs, EigenOptions};
 use std::time::Instant;
 
 fn main() {
@@ -76,14 +75,20 @@ fn main() {
         mesh.num_vertices(),
         mesh.num_faces()
     );
-    let lb = cotangent(&mesh).expect("laplacian");
     let t = Instant::now();
-    let r = smallest_eigenpairs(&lb, &EigenOptions { k, ..opts });
+    let r = robust_eigenpairs(&mesh, &EigenOptions { k, ..opts });
     let secs = t.elapsed().as_secs_f64();
     match r {
-        Ok(p) => println!(
-            "k={k}: {secs:.3} s, method {}, restarts {}, max residual {:.2e}, lambda 1..k {:.4e} .. {:.4e}",
-            p.method, p.restarts, p.max_residual, p.values[0], p.values[p.k() - 1]
+        Ok((p, kind)) => println!(
+            "k={k}: {secs:.3} s, operator {kind}, method {}, restarts {}, converged {} of {}, max residual {:.2e}, lambda 1..k {:.4e} .. {:.4e}; warnings {:?}",
+            p.method,
+            p.restarts,
+            p.num_converged(opts.tol),
+            p.k(),
+            p.max_residual,
+            p.values[0],
+            p.values[p.k() - 1],
+            p.warnings
         ),
         Err(e) => println!("k={k}: {secs:.3} s, error: {e}"),
     }
