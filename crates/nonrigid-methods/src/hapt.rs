@@ -1,7 +1,7 @@
 //! HAPT_run1, HAPT_run2 and HAPT_run3 (Giachetti; SHREC'15 paper, section 5.4): histograms of
 //! the Multiscale Area Projection Transform (Giachetti and Lovato 2012, "Radial symmetry
 //! detection and shape characterization with the multiscale area projection transform",
-//! Computer Graphics Forum 31(5), cited [GL12]), following `shared/methods/cards.md` card 3.
+//! Computer Graphics Forum 31(5), cited \[GL12\]), following `shared/methods/cards.md` card 3.
 //!
 //! **What is computed** (paper eqs. 5 and 6). For a radius `R`, `APT(x; R, sigma)` is the area of
 //! the surface whose inward parallel surface at distance `R` (each point moved by `-R n`) falls in
@@ -11,7 +11,7 @@
 //! evaluated at the voxel centres inside the shape, and each radius' values are summarised by a
 //! histogram.
 //!
-//! **Steps, with the paper's parameters [seed]** and how each [guess] of the card is settled:
+//! **Steps, with the paper's parameters \[seed\]** and how each \[guess\] of the card is settled:
 //! 1. `V` = the enclosed volume by the divergence theorem ([`nonrigid_volume::enclosed_volume`]);
 //!    voxel side `s = cbrt(V)/25`; radii `R_i = (i + 1) s`, `i = 1..12` (2s to 13s); `c = 0.5`.
 //!    Everything is proportional to `cbrt V`, so the descriptor is invariant to uniform scale.
@@ -20,7 +20,7 @@
 //! 2. The grid covers the mesh's bounding box with a margin of `ceil(sigma_max / s) + 2` voxels:
 //!    a shifted sample outside that margin is farther than `sigma_max` from every inner voxel, so
 //!    it could not count anyway (and is dropped). Inner voxels: centres whose generalised winding
-//!    number `|w| > 1/2` ([`nonrigid_volume::winding`], card [guess] "ray parity or winding
+//!    number `|w| > 1/2` ([`nonrigid_volume::winding`], card \[guess\] "ray parity or winding
 //!    number": the winding number, because ray parity breaks on small holes and flipped faces,
 //!    and the SHREC'15 data are meant to be watertight but real scans are not). A mesh that is not
 //!    closed is still described; its description carries a warning with the number of boundary
@@ -38,16 +38,16 @@
 //!    runs, [`nonrigid_volume::ball`]), divided by `4 pi R^2`. The 12 radii run in parallel.
 //! 5. Histograms [guess, as the card]: 12 bins over `[0, 1]`, values of 1 or more in the last
 //!    bin, counted over the inner voxels and divided by their number (each sums to 1).
-//! 6. Runs [seed]: one computation gives the 12 histograms radius by radius (144 values, finest
+//! 6. Runs \[seed\]: one computation gives the 12 histograms radius by radius (144 values, finest
 //!    radius first); HAPT_run1 is all of them (144-D), HAPT_run2 drops the finest radius' (132-D,
 //!    "all the histograms but the first (computed at the finer scale)"), HAPT_run3 keeps the first
-//!    eight radii (96-D, the setting of [GL12] on SHREC'11). [`Hapt::describe`] computes the 144
+//!    eight radii (96-D, the setting of \[GL12\] on SHREC'11). [`Hapt::describe`] computes the 144
 //!    values once (cached per mesh) and slices them; the three runs are never computed apart.
 //! 7. Distance [seed: Jeffreys' divergence, Jef46]: the symmetric Kullback-Leibler form
-//!    `J(h, k) = sum_i (h_i - k_i)(ln h_i - ln k_i)` (the card reads [Jef46] so, against the
+//!    `J(h, k) = sum_i (h_i - k_i)(ln h_i - ln k_i)` (the card reads \[Jef46\] so, against the
 //!    Puzicha "Jeffrey divergence" of some Matlab code), the workspace's
 //!    [`Distance::Jeffreys`]: empty bins are floored at [`nonrigid_encode::distance::JEFFREYS_EPS`]
-//!    (1e-10) inside the logarithms, so the divergence stays finite. The card's [guess] was to add
+//!    (1e-10) inside the logarithms, so the divergence stays finite. The card's \[guess\] was to add
 //!    1e-6 to every bin and renormalise; the floor is the shared one, and with bins counted in
 //!    steps of `1 / (about 15,625 inner voxels)` either keeps an empty-versus-one-voxel bin's term
 //!    below 1e-3 of a typical divergence between classes.
