@@ -68,9 +68,9 @@ fn runs_lists_all_paper_runs_and_baselines() {
     assert!(text
         .lines()
         .any(|l| l.starts_with("SID-1 ") && l.contains("not yet")));
-    assert!(text
-        .lines()
-        .any(|l| l.starts_with("HAPT_run1 ") && l.contains("implemented") && !l.contains("not yet")));
+    assert!(text.lines().any(|l| l.starts_with("HAPT_run1 ")
+        && l.contains("implemented")
+        && !l.contains("not yet")));
     assert!(text
         .lines()
         .any(|l| l.starts_with("D2 ") && l.contains("baseline")));

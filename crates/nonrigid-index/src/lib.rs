@@ -154,13 +154,13 @@ pub struct WriteOptions {
     pub ann: AnnChoice,
 }
 
-/// One family fitted and its shapes described: what [`write`] stores.
+/// One family fitted and its shapes described: what [`write()`] stores.
 pub struct Fitted<'f> {
     /// The family.
     pub family: &'f dyn Family,
     /// Its fitted model.
     pub model: Model,
-    /// One description per shape written, in the order of the shapes given to [`write`].
+    /// One description per shape written, in the order of the shapes given to [`write()`].
     pub described: Vec<Description>,
 }
 

@@ -385,7 +385,10 @@ impl Family for CompactBofHks {
                 hard(book, &x, Norm::L1).map_err(|e| MethodError::Failed(e.to_string()))
             })
             .collect::<Result<Vec<_>, _>>()
-            .map(Description::from)
+            .map(|descriptors| Description {
+                descriptors,
+                warnings: s.warnings.clone(),
+            })
     }
 
     fn dissimilarity(&self, model: &Model, run: &str) -> Result<Dissimilarity, MethodError> {

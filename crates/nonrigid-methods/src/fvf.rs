@@ -411,7 +411,10 @@ impl Family for Fvf {
                 encode_prepared(gm, pm, &v, d)
             })
             .collect::<Result<Vec<_>, _>>()
-            .map(Description::from)
+            .map(|descriptors| Description {
+                descriptors,
+                warnings: s.warnings.clone(),
+            })
     }
 
     fn dissimilarity(&self, model: &Model, run: &str) -> Result<Dissimilarity, MethodError> {
@@ -484,6 +487,7 @@ mod tests {
             wks: Vec::new(),
             area,
             pairs: 0,
+            warnings: Vec::new(),
         }
     }
 

@@ -376,7 +376,7 @@ impl Family for Lai {
         let s = shared_signatures(ctx, mesh, hash, self.k)?;
         let d = from_sigs(mesh, &s);
         let f = |v: &[f64]| v.iter().map(|&x| x as f32).collect::<Vec<f32>>();
-        Ok(model
+        let descriptors = model
             .runs()
             .iter()
             .map(|run| match run.as_str() {
@@ -390,8 +390,11 @@ impl Family for Lai {
                     v
                 }
             })
-            .collect::<Vec<_>>()
-            .into())
+            .collect::<Vec<_>>();
+        Ok(Description {
+            descriptors,
+            warnings: s.warnings.clone(),
+        })
     }
 
     fn dissimilarity(&self, model: &Model, run: &str) -> Result<Dissimilarity, MethodError> {

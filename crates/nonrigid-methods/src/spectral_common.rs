@@ -32,16 +32,13 @@ pub fn shared_eigenpairs(
     k: usize,
 ) -> Result<EigenPairs, MethodError> {
     let opts = spectral_options(k);
-    // Same key as `eigenpairs_cached`, so entries are shared with the spectral CLI command.
+    // The key `eigenpairs_cached` and the spectral CLI command use for a clean mesh; a mesh whose
+    // cotangent operator is unsafe gets the robust operator, stored under its own key.
     let key = format!("{hash}|cotangent|{}", opts.cache_key());
-    ctx.cached("eigen", &key, || {
-        let lb = nonrigid_spectral::laplacian::cotangent(mesh).map_err(failed)?;
-        let mut pairs =
-            nonrigid_spectral::eigen::smallest_eigenpairs(&lb, &opts).map_err(failed)?;
-        // The cache stores f32 vectors: round now so that a cold run equals a warm one.
-        pairs.round_vectors_to_f32();
-        Ok(pairs)
-    })
+    ctx.progress.cache_event(ctx.cache.contains("eigen", &key));
+    let (pairs, _) = nonrigid_spectral::eigen::robust_eigenpairs_cached(mesh, &opts, ctx.cache)
+        .map_err(failed)?;
+    Ok(pairs)
 }
 
 fn failed(e: impl std::fmt::Display) -> MethodError {
@@ -63,6 +60,9 @@ pub struct SpectralSignatures {
     pub area: f64,
     /// Number of eigenpairs actually used (below `k` on small meshes).
     pub pairs: usize,
+    /// What the eigensolver had to say about this mesh (the robust operator chosen, pairs that
+    /// missed the tolerance), for the run's notes.
+    pub warnings: Vec<String>,
 }
 
 /// Number of HKS times and WKS energies.
@@ -88,6 +88,7 @@ impl SpectralSignatures {
             wks: f(w),
             area: pairs.total_area(),
             pairs: pairs.k(),
+            warnings: pairs.warnings.clone(),
         })
     }
 }
@@ -100,7 +101,7 @@ pub fn shared_signatures(
     k: usize,
 ) -> Result<SpectralSignatures, MethodError> {
     let key = format!(
-        "spectral-sigs-v1;mesh={hash};{};hks={SIG_COUNT};sihks={SIHKS_FREQS};wks={SIG_COUNT}",
+        "spectral-sigs-v2;mesh={hash};{};hks={SIG_COUNT};sihks={SIHKS_FREQS};wks={SIG_COUNT}",
         spectral_options(k).cache_key()
     );
     ctx.cached("spectral-sigs", &key, || {

@@ -356,3 +356,34 @@ fn retrieval_entropy_by_hand() {
     // Top-2 holds one of each class: entropy 1 bit.
     assert!((retrieval_entropy(&d, 4, &labels, &[0, 2], &[1], 2) - 1.0).abs() < 1e-12);
 }
+
+#[test]
+fn a_mesh_with_zero_area_faces_goes_through_with_a_note() {
+    // An icosphere with one vertex moved onto the midpoint of an opposite edge of one of its
+    // faces: that face has zero area, and the clamped cotangent operator is unsafe.
+    let mut bad = icosphere(2);
+    let [a, b, c] = bad.triangles[0];
+    let (pa, pb) = (bad.positions[a as usize], bad.positions[b as usize]);
+    bad.positions[c as usize] = [0.0, 1.0, 2.0].map(|i: f64| {
+        let i = i as usize;
+        0.5 * (pa[i] + pb[i])
+    });
+    let shapes = ShapeSet::new(vec![bad, icosphere(2), icosphere(3)]);
+    let dir = tempfile::tempdir().unwrap();
+    let cache = DiskCache::new(dir.path());
+    let runs = Lai::default()
+        .compute(&shapes, &["HKS", "WKS"], &Context::plain(&cache, 0))
+        .unwrap();
+    for r in &runs {
+        assert!(
+            r.notes
+                .iter()
+                .any(|n| n.starts_with("1 mesh(es) (rows [0])")
+                    && n.contains("instead of cotangent")),
+            "{}: {:?}",
+            r.name,
+            r.notes
+        );
+        assert!(r.descriptors[0].iter().all(|v| v.is_finite()));
+    }
+}
