@@ -5,6 +5,7 @@ mod error;
 mod eval_cmd;
 mod index_cmd;
 mod mesh_cmd;
+mod serve_cmd;
 mod spectral_cmd;
 mod synth_cmd;
 mod track_cmd;
@@ -46,6 +47,8 @@ enum Command {
     Index(index_cmd::IndexCommand),
     /// The shapes of an index most similar to query meshes.
     Query(index_cmd::QueryArgs),
+    /// Serve an index: a JSON API and a web page (drop a mesh, see the most similar shapes).
+    Serve(serve_cmd::ServeArgs),
 }
 
 fn main() {
@@ -69,6 +72,7 @@ fn main() {
         Command::Matrix(a) => track_cmd::run_matrix(a),
         Command::Index(c) => index_cmd::run(c),
         Command::Query(a) => index_cmd::run_query(a),
+        Command::Serve(a) => serve_cmd::run(a),
     };
     if let Err(err) = result {
         eprintln!("error: {}", error::message(&err));
