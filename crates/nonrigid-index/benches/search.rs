@@ -2,11 +2,12 @@
 //! approximate graph over the million with its recall@10 against exact search.
 //!
 //! `cargo bench -p nonrigid-index --bench search` (set `NONRIGID_BENCH_N` to change the large
-//! collection's size).
+//! collection's size, `NONRIGID_BENCH_SKIP_ANN` to skip the graph, whose one-thread build of a
+//! million points takes minutes).
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use nonrigid_encode::Distance;
-use nonrigid_index::search::{exact_top_k, recall, Ann, AnnParams};
+use nonrigid_index::search::{exact_top_k, prefiltered_top_k, recall, Ann, AnnParams};
 use nonrigid_index::store::Descriptors;
 use rand::{Rng, SeedableRng};
 use std::time::Instant;
@@ -34,9 +35,17 @@ fn bench(c: &mut Criterion) {
         .and_then(|v| v.parse().ok())
         .unwrap_or(1_000_000);
     let big = random(n, 50, 3);
-    c.bench_function(&format!("exact top 10 of {n} x 50-D (L2)"), |b| {
-        b.iter(|| exact_top_k(&big, &q, &l2, 10))
-    });
+    c.bench_function(
+        &format!("exact top 10 of {n} x 50-D (L2), plain scan"),
+        |b| b.iter(|| exact_top_k(&big, &q, &l2, 10)),
+    );
+    c.bench_function(
+        &format!("exact top 10 of {n} x 50-D (L2), f32 prefilter"),
+        |b| b.iter(|| prefiltered_top_k(&big, &q, Distance::L2, &l2, 10)),
+    );
+    if std::env::var("NONRIGID_BENCH_SKIP_ANN").is_ok() {
+        return;
+    }
     let t0 = Instant::now();
     let ann = Ann::build(
         &big,

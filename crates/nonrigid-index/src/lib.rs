@@ -740,7 +740,10 @@ impl Index {
         let dis = self.families[f]
             .dissimilarity(&self.models[f], run)
             .map_err(method(&self.manifest.families[f].id))?;
-        Ok(search::exact_top_k(rows, descriptor, dis.as_ref(), top))
+        Ok(match self.manifest.runs[self.run_pos(run)?].distance {
+            Some(d) => search::prefiltered_top_k(rows, descriptor, d, dis.as_ref(), top),
+            None => search::exact_top_k(rows, descriptor, dis.as_ref(), top),
+        })
     }
 
     /// Describes each mesh with `run` and searches for its `top` shapes.

@@ -107,6 +107,101 @@ pub fn exact_top_k(
     best_k(blocks.into_iter().flatten(), k)
 }
 
+/// The f32 score [`prefiltered_top_k`] ranks by: increasing in the distance `d` (up to f32
+/// rounding), eight independent sums so that the compiler vectorises the loop.
+fn prescore(d: Distance, q: &[f32], x: &[f32]) -> f32 {
+    let mut acc = [0.0f32; 8];
+    let mut xx = [0.0f32; 8];
+    let (qc, xc) = (q.chunks_exact(8), x.chunks_exact(8));
+    let (qr, xr) = (qc.remainder(), xc.remainder());
+    match d {
+        Distance::L1 => {
+            for (a, b) in qc.zip(xc) {
+                for l in 0..8 {
+                    acc[l] += (a[l] - b[l]).abs();
+                }
+            }
+            acc[0] += qr.iter().zip(xr).map(|(a, b)| (a - b).abs()).sum::<f32>();
+            acc.iter().sum()
+        }
+        Distance::L2 => {
+            for (a, b) in qc.zip(xc) {
+                for l in 0..8 {
+                    let t = a[l] - b[l];
+                    acc[l] += t * t;
+                }
+            }
+            acc[0] += qr
+                .iter()
+                .zip(xr)
+                .map(|(a, b)| (a - b) * (a - b))
+                .sum::<f32>();
+            acc.iter().sum()
+        }
+        _ => {
+            // Cosine: -q.x / |x| ranks as 1 - cos (|q| is the same for every row).
+            for (a, b) in qc.zip(xc) {
+                for l in 0..8 {
+                    acc[l] += a[l] * b[l];
+                    xx[l] += b[l] * b[l];
+                }
+            }
+            acc[0] += qr.iter().zip(xr).map(|(a, b)| a * b).sum::<f32>();
+            xx[0] += xr.iter().map(|b| b * b).sum::<f32>();
+            let (dot, n2): (f32, f32) = (acc.iter().sum(), xx.iter().sum());
+            if n2 > 0.0 {
+                -dot / n2.sqrt()
+            } else {
+                f32::INFINITY
+            }
+        }
+    }
+}
+
+/// [`exact_top_k`] for a run compared by L1, L2 or cosine with rows of one length: every row is
+/// scored in f32 by [`prescore`], the best `k + 32` go on, and those are rescored with the run's
+/// own dissimilarity. The result equals [`exact_top_k`] unless f32 rounding (about `1e-6`
+/// relative) reorders a row from beyond the 32 spare candidates into the top `k`.
+pub fn prefiltered_top_k(
+    rows: &Descriptors,
+    query: &[f32],
+    distance: Distance,
+    dissimilarity: &(dyn Fn(&[f32], &[f32]) -> f64 + Sync),
+    k: usize,
+) -> Vec<Hit> {
+    let n = rows.len();
+    let fits = matches!(distance, Distance::L1 | Distance::L2 | Distance::Cosine)
+        && rows.dim() == Some(query.len());
+    if !fits {
+        return exact_top_k(rows, query, dissimilarity, k);
+    }
+    if k == 0 || n == 0 {
+        return Vec::new();
+    }
+    let m = k + 32;
+    let blocks: Vec<Vec<Hit>> = (0..n.div_ceil(BLOCK))
+        .into_par_iter()
+        .map(|b| {
+            let (lo, hi) = (b * BLOCK, ((b + 1) * BLOCK).min(n));
+            best_k(
+                (lo..hi).map(|i| Hit {
+                    shape: i,
+                    dissimilarity: prescore(distance, query, rows.row(i)) as f64,
+                }),
+                m,
+            )
+        })
+        .collect();
+    let candidates = best_k(blocks.into_iter().flatten(), m);
+    best_k(
+        candidates.into_iter().map(|h| Hit {
+            shape: h.shape,
+            dissimilarity: dissimilarity(query, rows.row(h.shape)),
+        }),
+        k,
+    )
+}
+
 /// A point of the approximate graph: a descriptor and the metric the graph uses on it.
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct AnnPoint {
@@ -280,6 +375,27 @@ mod tests {
         assert_eq!(h.iter().map(|h| h.shape).collect::<Vec<_>>(), vec![1, 2, 0]);
         assert!(exact_top_k(&tied, &[0.0], &l2, 0).is_empty());
         assert_eq!(exact_top_k(&tied, &[0.0], &l2, 99).len(), 4);
+    }
+
+    #[test]
+    fn the_prefilter_gives_the_exact_result() {
+        let rows = random(20_000, 13, 9);
+        for d in [Distance::L1, Distance::L2, Distance::Cosine] {
+            let dis = |a: &[f32], b: &[f32]| d.eval(a, b);
+            for qi in [0, 77, 19_999] {
+                let q = rows.row(qi).to_vec();
+                let want = exact_top_k(&rows, &q, &dis, 10);
+                let got = prefiltered_top_k(&rows, &q, d, &dis, 10);
+                assert_eq!(got, want, "{d:?} query {qi}");
+            }
+        }
+        // Other distances and ragged rows fall back to the plain scan.
+        let q = rows.row(3).to_vec();
+        let chi = |a: &[f32], b: &[f32]| Distance::ChiSquare.eval(a, b);
+        assert_eq!(
+            prefiltered_top_k(&rows, &q, Distance::ChiSquare, &chi, 5),
+            exact_top_k(&rows, &q, &chi, 5)
+        );
     }
 
     #[test]
