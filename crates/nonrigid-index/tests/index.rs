@@ -374,16 +374,19 @@ fn every_implemented_run_finds_a_member_first_at_distance_zero() {
         .count();
     assert_eq!(m.runs.len(), implemented);
     let index = Index::open_with(&dir, registry_families()).unwrap();
-    let meshes = nonrigid_index::read_meshes(
-        &sources.iter().map(|s| s.path.clone()).collect::<Vec<_>>(),
-    )
-    .unwrap();
+    let meshes =
+        nonrigid_index::read_meshes(&sources.iter().map(|s| s.path.clone()).collect::<Vec<_>>())
+            .unwrap();
     for run in index.runs() {
         for ann in [false, true] {
             let hits = index.query(run, &meshes, 2, ann).unwrap();
             for (i, h) in hits.iter().enumerate() {
                 assert_eq!(h[0].shape, i, "{run} (ann {ann}): shape {i} finds {h:?}");
-                assert!(h[0].dissimilarity.abs() < 1e-9, "{run}: {}", h[0].dissimilarity);
+                assert!(
+                    h[0].dissimilarity.abs() < 1e-9,
+                    "{run}: {}",
+                    h[0].dissimilarity
+                );
             }
         }
     }

@@ -623,7 +623,11 @@ impl Family for SvLsf {
                 .map(String::as_str)
                 .zip(scores)
                 .collect();
-            shapes.hashes.iter().map(|h| row.get(h.as_str()).copied()).collect()
+            shapes
+                .hashes
+                .iter()
+                .map(|h| row.get(h.as_str()).copied())
+                .collect()
         });
         let Some(scores) = in_sample else {
             return ctx.per_shape(&self.describe_stage(), shapes, |i, mesh, hash| {
