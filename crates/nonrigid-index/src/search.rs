@@ -159,8 +159,8 @@ fn prescore(d: Distance, q: &[f32], x: &[f32]) -> f32 {
 }
 
 /// [`exact_top_k`] for a run compared by L1, L2 or cosine with rows of one length: every row is
-/// scored in f32 by [`prescore`], the best `k + 32` go on, and those are rescored with the run's
-/// own dissimilarity. The result equals [`exact_top_k`] unless f32 rounding (about `1e-6`
+/// scored by an f32 sum that increases with the distance, the best `k + 32` go on, and those
+/// are rescored with the run's own dissimilarity. The result equals [`exact_top_k`] unless f32 rounding (about `1e-6`
 /// relative) reorders a row from beyond the 32 spare candidates into the top `k`.
 pub fn prefiltered_top_k(
     rows: &Descriptors,

@@ -97,7 +97,7 @@ pub struct HaptParams {
     pub bins: usize,
     /// Longest edge of a sampling sub-triangle, in voxels (0.5).
     pub sample_spacing: f64,
-    /// Radii kept by HAPT_run3 (8, as [GL12]).
+    /// Radii kept by HAPT_run3 (8, as \[GL12\]).
     pub run3_radii: usize,
 }
 
