@@ -59,13 +59,39 @@ pub fn request(
     stream.write_all(head.as_bytes())?;
     // A server may answer (413) and close before reading all of a large body: keep its answer.
     let _ = stream.write_all(body);
+    // Read to the end of the body: its Content-Length when given (a server may keep the
+    // connection open despite `Connection: close`), else to the end of the stream.
     let mut raw = Vec::new();
-    if let Err(e) = stream.read_to_end(&mut raw) {
-        if raw.is_empty() {
-            return Err(e);
+    let mut buf = [0u8; 64 * 1024];
+    loop {
+        if let Some(total) = complete_length(&raw) {
+            if raw.len() >= total {
+                raw.truncate(total);
+                break;
+            }
+        }
+        match stream.read(&mut buf) {
+            Ok(0) => break,
+            Ok(n) => raw.extend_from_slice(&buf[..n]),
+            Err(e) if raw.is_empty() => return Err(e),
+            Err(_) => break,
         }
     }
     parse(&raw)
+}
+
+/// The length of the whole response once its headers are in and name a Content-Length.
+fn complete_length(raw: &[u8]) -> Option<usize> {
+    let end = raw.windows(4).position(|w| w == b"\r\n\r\n")?;
+    let head = std::str::from_utf8(&raw[..end]).ok()?;
+    head.split("\r\n").skip(1).find_map(|l| {
+        let (k, v) = l.split_once(':')?;
+        k.trim()
+            .eq_ignore_ascii_case("content-length")
+            .then(|| v.trim().parse::<usize>().ok())
+            .flatten()
+            .map(|n| end + 4 + n)
+    })
 }
 
 /// `GET path`.
@@ -155,6 +181,14 @@ mod tests {
         .unwrap();
         assert_eq!(r.body, b"abcde");
         assert!(parse(b"HTTP/1.1 200 OK\r\n").is_err());
+        assert_eq!(
+            complete_length(b"HTTP/1.1 200 OK\r\nContent-Length: 5\r\n\r\nab"),
+            Some(43)
+        );
+        assert_eq!(
+            complete_length(b"HTTP/1.1 200 OK\r\nContent-Length: 5\r\n"),
+            None
+        );
         assert!(parse(b"HTTP/1.1 200 OK\r\nTransfer-Encoding: chunked\r\n\r\n5\r\nab").is_err());
     }
 }
