@@ -39,16 +39,46 @@ pub struct Pca {
     pub dim: usize,
 }
 
+/// The eigenvalues (ascending) and eigenvectors of the symmetric `m`.
+///
+/// faer's parallel dense solver has been seen, rarely and not reproducibly, to return
+/// non-finite values or fail under heavy concurrent load; a result that is not finite is
+/// therefore solved again on one thread (the usual case takes the first solve unchanged).
 fn sym_eigen(m: &Mat<f64>, what: &'static str) -> Result<(Vec<f64>, Mat<f64>)> {
-    let e = m
-        .self_adjoint_eigen(Side::Lower)
-        .map_err(|err| EncodeError::Eigen {
-            what,
-            reason: format!("{err:?}"),
-        })?;
-    let s = e.S().column_vector();
-    let vals: Vec<f64> = (0..m.nrows()).map(|i| s[i]).collect();
-    Ok((vals, e.U().to_owned()))
+    let solve = || -> Result<(Vec<f64>, Mat<f64>)> {
+        let e = m
+            .self_adjoint_eigen(Side::Lower)
+            .map_err(|err| EncodeError::Eigen {
+                what,
+                reason: format!("{err:?}"),
+            })?;
+        let s = e.S().column_vector();
+        let vals: Vec<f64> = (0..m.nrows()).map(|i| s[i]).collect();
+        Ok((vals, e.U().to_owned()))
+    };
+    let finite = |(vals, vecs): &(Vec<f64>, Mat<f64>)| {
+        vals.iter().all(|v| v.is_finite())
+            && (0..vecs.ncols()).all(|j| (0..vecs.nrows()).all(|i| vecs[(i, j)].is_finite()))
+    };
+    match solve() {
+        Ok(r) if finite(&r) => Ok(r),
+        first => {
+            let again = rayon::ThreadPoolBuilder::new()
+                .num_threads(1)
+                .build()
+                .map(|pool| pool.install(solve));
+            match again {
+                Ok(Ok(r)) if finite(&r) => Ok(r),
+                _ => match first {
+                    Err(e) => Err(e),
+                    Ok(_) => Err(EncodeError::Eigen {
+                        what,
+                        reason: "non-finite eigenpairs, twice".into(),
+                    }),
+                },
+            }
+        }
+    }
 }
 
 /// Flip `v` so that its largest-magnitude entry is positive.
