@@ -43,9 +43,8 @@
 //!    coefficient becomes `ln(|S| + 1e-4 max |S|)` ([`TsasrParams::log_floor`]). Without it the
 //!    normalised cross-correlation is dominated by the few largest paths (order 0 and the
 //!    low-frequency first-order wavelets), which are alike on every mesh; the logarithm compares
-//!    relative changes, as is usual for scattering features (Anden and Mallat 2014, section V).
-//!    On our synthetic benchmark (10 classes x 6 meshes) it raised the nearest-neighbour rate of
-//!    all three runs (from 0.64-0.69 to 0.73-0.86). `log_floor = None` gives the card's variant.
+//!    relative changes, as is usual for scattering features (Anden and Mallat 2014, section V);
+//!    its effect is measured in `docs/benchmarks.md`. `log_floor = None` gives the card's variant.
 //!
 //! The per-mesh work (smoothing, surface variation, eigenvector, signal) is done once per
 //! describe call and shared by the three runs; each run only adds its scattering transform.
