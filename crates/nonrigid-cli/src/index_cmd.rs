@@ -59,7 +59,7 @@ pub struct BuildArgs {
     /// Do not copy the mesh files into the index (no refit, no 3-D view in the service).
     #[arg(long)]
     no_meshes: bool,
-    /// Approximate search graphs for L1 / L2 / cosine runs: always (default: from 20,000
+    /// Approximate search graphs for L1 / L2 / cosine runs: always (default: from 500,000
     /// shapes on).
     #[arg(long, conflicts_with = "no_ann")]
     ann: bool,
@@ -109,7 +109,7 @@ pub struct MergeArgs {
     /// The merged index folder.
     #[arg(long)]
     out: PathBuf,
-    /// Approximate search graphs always (default: from 20,000 shapes on).
+    /// Approximate search graphs always (default: from 500,000 shapes on).
     #[arg(long)]
     ann: bool,
 }

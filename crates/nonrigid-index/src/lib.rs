@@ -34,8 +34,10 @@ use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
 use store::Descriptors;
 
-/// Collections at least this large get an approximate search graph by default.
-pub const ANN_AUTO_SHAPES: usize = 20_000;
+/// Collections at least this large get an approximate search graph by default: below it the
+/// exact scan is about as fast as the graph and needs no build (measured in
+/// `docs/benchmarks.md`).
+pub const ANN_AUTO_SHAPES: usize = 500_000;
 
 /// What went wrong with an index; each names the file, run or shape.
 #[derive(Debug, thiserror::Error)]
