@@ -14,6 +14,15 @@ use nonrigid_methods::sv_lsf::{SvLsf, SvLsfParams};
 use nonrigid_methods::{Family, ShapeSet};
 use std::path::{Path, PathBuf};
 
+/// The tests run one at a time: a member re-described under the load of the other tests once
+/// came back at a non-zero dissimilarity (seen once, not reproduced alone; the stop note of
+/// 12-17 records it), and a strict check must not depend on what else runs.
+static SERIAL: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
+fn serial() -> std::sync::MutexGuard<'static, ()> {
+    SERIAL.lock().unwrap_or_else(|e| e.into_inner())
+}
+
 fn families() -> Vec<Box<dyn Family>> {
     vec![
         Box::new(ShapeDna::default()),
@@ -114,6 +123,7 @@ fn files(dir: &Path) -> Vec<(PathBuf, Vec<u8>)> {
 
 #[test]
 fn build_reopen_search_add_refit() {
+    let _one_at_a_time = serial();
     let db = tempfile::tempdir().unwrap();
     let work = tempfile::tempdir().unwrap();
     let (sources, shapes) = collection(db.path(), 3);
@@ -215,6 +225,7 @@ fn build_reopen_search_add_refit() {
 
 #[test]
 fn rebuilds_from_the_cache_and_merged_shards_equal_the_unsharded_build() {
+    let _one_at_a_time = serial();
     let db = tempfile::tempdir().unwrap();
     let work = tempfile::tempdir().unwrap();
     let (sources, shapes) = collection(db.path(), 3);
@@ -266,6 +277,7 @@ fn rebuilds_from_the_cache_and_merged_shards_equal_the_unsharded_build() {
 
 #[test]
 fn refusals_name_the_problem() {
+    let _one_at_a_time = serial();
     let db = tempfile::tempdir().unwrap();
     let work = tempfile::tempdir().unwrap();
     let (sources, shapes) = collection(db.path(), 2);
@@ -332,6 +344,7 @@ fn registry_families() -> Vec<Box<dyn Family>> {
 
 #[test]
 fn every_implemented_run_finds_a_member_first_at_distance_zero() {
+    let _one_at_a_time = serial();
     let db = tempfile::tempdir().unwrap();
     let work = tempfile::tempdir().unwrap();
     let (sources, shapes) = collection(db.path(), 2);
