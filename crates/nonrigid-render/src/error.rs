@@ -50,6 +50,10 @@ pub enum RenderError {
         /// Number of faces in the mesh.
         faces: usize,
     },
+    /// An image given to an image operation (SIFT) is unusable: wrong size, a non-finite pixel,
+    /// or parameters out of range.
+    #[error("image: {0}")]
+    Image(String),
     /// The PNG encoder failed.
     #[error("PNG encoding failed: {0}")]
     Png(#[from] png::EncodingError),

@@ -32,7 +32,9 @@ pub mod error;
 pub mod image;
 pub mod raster;
 pub mod shade;
+pub mod sift;
 pub mod thumbnail;
+pub mod views;
 
 pub use align::{principal_frame, PrincipalFrame};
 pub use camera::{Camera, Projection};
@@ -43,4 +45,9 @@ pub use raster::{
     BACKGROUND_FACE,
 };
 pub use shade::{render_rgba, Light, ShadeOptions, Shading, MAX_SUPERSAMPLE};
+pub use sift::{sift, Keypoint, SiftFeature, SiftParams};
 pub use thumbnail::{framing_camera, thumbnail_image, thumbnail_png, ThumbnailOptions};
+pub use views::{
+    cmbof_views, depth_views, geodesic_sphere, octahedral_rotations, view_camera, view_permutation,
+    view_permutations,
+};
