@@ -28,4 +28,13 @@ pub enum VolumeError {
     /// A ball radius that is negative or not finite.
     #[error("ball radius {0} (in voxels) must be finite and >= 0")]
     InvalidRadius(f64),
+    /// The mesh encloses no volume (the divergence theorem's value is given).
+    #[error("the mesh encloses no volume (divergence theorem gives {0})")]
+    NoVolume(f64),
+    /// No voxel centre of a grid lies inside the mesh.
+    #[error("no voxel centre (side {side:.3e}) lies inside the mesh")]
+    NoInterior {
+        /// The voxel side of the last grid tried.
+        side: f64,
+    },
 }

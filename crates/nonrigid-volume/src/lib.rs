@@ -1,7 +1,8 @@
 //! Voxel grids of triangle meshes, for the volumetric shape descriptors (HAPT, SPH): a
 //! [`VoxelGrid`] type, inside/outside classification of voxel centres by the generalised
 //! winding number (fast, by a hierarchy), exact ball convolutions, and the enclosed volume by
-//! the divergence theorem.
+//! the divergence theorem; the interior as a 6-connected lattice with the screened Poisson
+//! equation solved on it by conjugate gradients ([`poisson`]).
 //!
 //! ```
 //! use nonrigid_mesh::primitives::icosphere;
@@ -17,10 +18,15 @@ pub mod ball;
 pub mod enclosed;
 pub mod error;
 pub mod grid;
+pub mod poisson;
 pub mod winding;
 
 pub use ball::{ball_sums_at, Ball, RowPrefix};
 pub use enclosed::{enclosed_volume, inside_volume, winding_grid};
 pub use error::VolumeError;
 pub use grid::VoxelGrid;
+pub use poisson::{
+    hyperfield, interior_lattice, CgParams, CgReport, Hyperfield, InteriorLattice, ScreenedPoisson,
+    WarmStart,
+};
 pub use winding::{is_inside, WindingNumberTree};

@@ -248,6 +248,15 @@ impl WindingNumberTree {
     /// and tried again, down to single voxels, which are evaluated. Far inside and far outside
     /// this evaluates one point per 64 voxels, and next to the surface one per 8 where it can.
     pub fn fill_grid(&self, grid: &mut VoxelGrid) {
+        self.fill_grid_in_blocks(grid, BLOCK);
+    }
+
+    /// [`WindingNumberTree::fill_grid`] starting from blocks of `block`^3 voxels (at least 1)
+    /// instead of [`BLOCK`]^3: large grids (SPH's 250,000 interior cells) fill their far inside
+    /// and outside from fewer points. The classification is the same; the values in blocks
+    /// filled from one point differ from point-wise ones by the hierarchy's error.
+    pub fn fill_grid_in_blocks(&self, grid: &mut VoxelGrid, block: usize) {
+        let block = block.max(1);
         let [nx, ny, nz] = grid.dims;
         let (origin, side) = (grid.origin, grid.side);
         let (lo, hi) = self.bbox;
@@ -270,15 +279,15 @@ impl WindingNumberTree {
             slab,
         };
         grid.values[zs.start * slab..zs.end * slab]
-            .par_chunks_mut(BLOCK * slab)
+            .par_chunks_mut(block * slab)
             .enumerate()
             .for_each(|(b, slabs)| {
-                let k0 = zs.start + b * BLOCK;
-                let k1 = (k0 + BLOCK).min(zs.end);
-                for j0 in ys.clone().step_by(BLOCK) {
-                    let j1 = (j0 + BLOCK).min(ys.end);
-                    for i0 in xs.clone().step_by(BLOCK) {
-                        let i1 = (i0 + BLOCK).min(xs.end);
+                let k0 = zs.start + b * block;
+                let k1 = (k0 + block).min(zs.end);
+                for j0 in ys.clone().step_by(block) {
+                    let j1 = (j0 + block).min(ys.end);
+                    for i0 in xs.clone().step_by(block) {
+                        let i1 = (i0 + block).min(xs.end);
                         self.fill_block(&lattice, slabs, k0, [i0..i1, j0..j1, k0..k1]);
                     }
                 }
