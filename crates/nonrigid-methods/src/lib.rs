@@ -23,6 +23,7 @@ pub mod hapt;
 pub mod lai;
 pub mod registry;
 pub mod sg;
+pub mod sid;
 pub mod snu;
 pub mod spectral_common;
 pub mod sv_lsf;
