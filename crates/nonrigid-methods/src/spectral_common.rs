@@ -12,9 +12,10 @@
 
 use crate::family::{Context, MethodError};
 use nonrigid_mesh::TriMesh;
-use nonrigid_spectral::signatures::{hks, sihks_from_hks, wks, HksParams, WksParams};
+use nonrigid_spectral::signatures::{hks, sihks_from_hks, sihks_pairs, wks, HksParams, WksParams};
 use nonrigid_spectral::{EigenOptions, EigenPairs};
 use serde::{Deserialize, Serialize};
+use std::borrow::Cow;
 
 /// The number of eigenpairs every SHREC'15 spectral run uses (paper 5.2, 5.6, 5.8).
 pub const SPECTRAL_K: usize = 300;
@@ -52,7 +53,8 @@ pub struct SpectralSignatures {
     pub n: usize,
     /// HKS, 100 log-spaced times in `[4 ln10 / lambda_k, 4 ln10 / lambda_2]` (`n x 100`).
     pub hks: Vec<f32>,
-    /// SI-HKS on the same time grid, 6 lowest frequencies including DC (`n x 6`).
+    /// SI-HKS on the same time grid, 6 lowest frequencies including DC (`n x 6`), from at most
+    /// `n / 4` pairs ([`nonrigid_spectral::signatures::sihks_pair_count`]).
     pub sihks: Vec<f32>,
     /// WKS, 100 energies of Aubry et al.'s `compute_WKS.m` (`n x 100`).
     pub wks: Vec<f32>,
@@ -77,8 +79,13 @@ impl SpectralSignatures {
     pub fn from_pairs(pairs: &EigenPairs) -> Result<Self, nonrigid_spectral::SpectralError> {
         let h = hks(pairs, &HksParams::default())?;
         // SI-HKS on the same default grid of SIG_COUNT times: reuse the HKS instead of
-        // recomputing it.
-        let s = sihks_from_hks(&h, SIG_COUNT, SIHKS_FREQS);
+        // recomputing it, unless the mesh is so coarse that SI-HKS keeps fewer pairs.
+        let s = match sihks_pairs(pairs) {
+            Cow::Borrowed(_) => sihks_from_hks(&h, SIG_COUNT, SIHKS_FREQS),
+            Cow::Owned(cut) => {
+                sihks_from_hks(&hks(&cut, &HksParams::default())?, SIG_COUNT, SIHKS_FREQS)
+            }
+        };
         let w = wks(pairs, &WksParams::default())?;
         let f = |v: Vec<f64>| v.into_iter().map(|x| x as f32).collect::<Vec<f32>>();
         Ok(SpectralSignatures {
@@ -101,7 +108,7 @@ pub fn shared_signatures(
     k: usize,
 ) -> Result<SpectralSignatures, MethodError> {
     let key = format!(
-        "spectral-sigs-v2;mesh={hash};{};hks={SIG_COUNT};sihks={SIHKS_FREQS};wks={SIG_COUNT}",
+        "spectral-sigs-v3;mesh={hash};{};hks={SIG_COUNT};sihks={SIHKS_FREQS};wks={SIG_COUNT}",
         spectral_options(k).cache_key()
     );
     ctx.cached("spectral-sigs", &key, || {

@@ -47,7 +47,7 @@ const GOLDEN: &[(&str, &str)] = &[
     ("CompactBoFHKS-10D", "0bb1d5b2d042a211"),
     ("CompactBoFHKS-19D", "98c3d71046bdc32d"),
     ("FVF-HKS", "d284545d65c444d9"),
-    ("FVF-SIHKS", "e9380e3c47536ab8"),
+    ("FVF-SIHKS", "3a400e32afd92664"),
     ("FVF-WKS", "0f706dbc4a26a47c"),
     ("HKS", "25861ee5f0232a28"),
     ("SA", "57921a0249647694"),

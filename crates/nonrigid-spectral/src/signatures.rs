@@ -11,7 +11,8 @@
 //! - [`sihks`]: scale-invariant HKS, Bronstein and Kokkinos 2010, section 3: HKS on a grid
 //!   `t = alpha^tau`, then `log`, a forward difference in `tau`, `|DFT|` along `tau`, and the
 //!   first 6 frequencies including DC. Default grid: the HKS grid above (as SHREC'15's FVF used);
-//!   [`bk10_times`] gives BK10's `alpha = 2, tau = 1..25` in steps of 1/16.
+//!   [`bk10_times`] gives BK10's `alpha = 2, tau = 1..25` in steps of 1/16. SI-HKS uses only the
+//!   lowest [`sihks_pair_count`] pairs (at most a quarter of the vertex count), see below.
 //! - [`wks`]: wave kernel signature, Aubry, Schlickewei and Cremers 2011, eq. 9, following their
 //!   public `compute_WKS.m`: eigenvalues of the area-normalised problem, `l_i = log(max(lambda_i,
 //!   1e-6))`, 100 energies `e = linspace(l_2, max(l) / 1.02)`, `sigma = 6 (e_2 - e_1)`,
@@ -22,6 +23,19 @@
 //!   (level 2 gives 5 columns).
 //! - [`shape_dna`]: Reuter, Wolter and Peinecke 2006: the first non-zero eigenvalues times the
 //!   surface area (scale-invariant).
+//!
+//! **SI-HKS on coarse meshes.** When `k` reaches the vertex count `n` (a 250-vertex mesh with
+//! `k = 300` gets all `n` pairs), the top of the computed spectrum is the mesh's discretisation,
+//! not its shape: the largest eigenvalues of a decimated 253-vertex mesh lie 3 to 20 times above
+//! Weyl's law `lambda_i ~ 4 pi i / A` (which the lower half follows to within about 30%), and
+//! their eigenvectors oscillate from vertex to vertex. The default time grid starts at
+//! `4 ln 10 / lambda_k`, so on such a mesh its small-time end (and the log-derivative there) is
+//! set by the smallest triangles. The HKS keeps that damage in a few of its 100 columns; the
+//! SI-HKS's DFT spreads it over all 6, and FVF-SIHKS on 252-vertex meshes fell to NN 0.30-0.39
+//! where FVF-HKS held 0.6-0.9. SI-HKS therefore uses the lowest `min(k, n / 4)` pairs (each kept
+//! eigenfunction, with at most `n / 4` nodal domains by Courant's theorem, then spans at least
+//! four vertices per domain). For `n >= 4k` (every mesh of 1,200 vertices or more at `k = 300`)
+//! nothing changes. The HKS, WKS and SGWS keep every computed pair.
 //!
 //! Zero eigenvalues (one per component) are skipped where a formula needs `lambda_2`; they are
 //! kept in the sums, where they contribute the constant `1 / area`.
@@ -154,8 +168,26 @@ pub fn bk10_times(alpha: f64, tau_min: f64, tau_max: f64, step: f64) -> Vec<f64>
         .collect()
 }
 
-/// Scale-invariant HKS, `n x frequencies` row-major.
+/// The number of the lowest pairs SI-HKS uses on an `n`-vertex mesh with `k` computed pairs:
+/// `min(k, max(n / 4, 2))` (see the module doc).
+pub fn sihks_pair_count(n: usize, k: usize) -> usize {
+    k.min((n / 4).max(2))
+}
+
+/// `pairs` cut to their lowest [`sihks_pair_count`] pairs, borrowed when nothing is cut.
+pub fn sihks_pairs(pairs: &EigenPairs) -> std::borrow::Cow<'_, EigenPairs> {
+    let keep = sihks_pair_count(pairs.n, pairs.k());
+    if keep >= pairs.k() {
+        return std::borrow::Cow::Borrowed(pairs);
+    }
+    let mut cut = pairs.clone();
+    cut.truncate(keep);
+    std::borrow::Cow::Owned(cut)
+}
+
+/// Scale-invariant HKS, `n x frequencies` row-major, from the lowest [`sihks_pair_count`] pairs.
 pub fn sihks(pairs: &EigenPairs, params: &SihksParams) -> Result<Vec<f64>, SpectralError> {
+    let pairs = &*sihks_pairs(pairs);
     let hp = HksParams {
         times: params.times.clone(),
         count: params.count,
