@@ -26,6 +26,7 @@ pub mod sg;
 pub mod sid;
 pub mod snu;
 pub mod spectral_common;
+pub mod sph;
 pub mod sv_lsf;
 pub mod tsasr;
 

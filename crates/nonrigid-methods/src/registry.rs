@@ -331,6 +331,7 @@ pub fn families() -> Vec<Box<dyn Family>> {
         crate::hapt::family(),
         crate::lai::family(),
         crate::sg::family(),
+        crate::sph::family(),
         crate::sid::family(),
         crate::sv_lsf::family(),
         crate::tsasr::family(),

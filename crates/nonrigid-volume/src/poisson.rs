@@ -356,7 +356,7 @@ impl<'a> ScreenedPoisson<'a> {
         let mut iterations = 0;
         while rr.sqrt() > target && iterations < p.max_iterations {
             let dq = self.apply(sigma, &d, &mut q);
-            if !(dq > 0.0) {
+            if dq.is_nan() || dq <= 0.0 {
                 break;
             }
             let alpha = (rr / dq) as f32;
@@ -460,7 +460,7 @@ impl Projection {
         let n = op.lattice.len();
         let mut w: Vec<f32> = u[..n].to_vec();
         let norm0 = dot(&w, &w).sqrt();
-        if !(norm0 > 0.0) {
+        if norm0.is_nan() || norm0 <= 0.0 {
             return;
         }
         for _ in 0..2 {
@@ -507,7 +507,7 @@ fn cholesky_solve(g: &mut [f64], k: usize, mut b: Vec<f64>) -> Option<Vec<f64>> 
         for p in 0..j {
             d -= g[j * k + p] * g[j * k + p];
         }
-        if !(d > 0.0) {
+        if d.is_nan() || d <= 0.0 {
             return None;
         }
         let d = d.sqrt();
