@@ -44,6 +44,12 @@
 //! - SID-4: support `0.20 sqrt(A)`, 32 keypoints, `16 x 16`.
 //! - SID-5: support `0.20 sqrt(A)`, 48 keypoints, `16 x 16`.
 //!
+//! Measured on a class-balanced subset (4 meshes of each of the 50 classes of the 50 x 24 x 10K
+//! synthetic benchmark): NN 0.785 / 0.690 / 0.650 / 0.410 / 0.410 for SID-1 .. SID-5, with
+//! 16 / 11.2 / 11.2 / 3.5 / 3.5 keypoints per mesh on average: a support of `0.20 sqrt(A)`
+//! leaves too few separated spheres, and the `theta` channel does not help; smaller supports
+//! with more keypoints are the direction to retune.
+//!
 //! One detection loop serves all five (the survivors are read off at each run's support step),
 //! and the whole description is cached per mesh.
 
