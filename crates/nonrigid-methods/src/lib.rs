@@ -17,6 +17,7 @@
 
 pub mod baselines;
 pub mod compact_bof_hks;
+pub mod edbcf;
 pub mod family;
 pub mod fvf;
 pub mod hapt;

@@ -327,6 +327,7 @@ pub fn families() -> Vec<Box<dyn Family>> {
         crate::baselines::shape_dna_family(),
         crate::baselines::d2_family(),
         crate::compact_bof_hks::family(),
+        crate::edbcf::family(),
         crate::fvf::family(),
         crate::hapt::family(),
         crate::lai::family(),

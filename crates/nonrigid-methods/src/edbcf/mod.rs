@@ -1,0 +1,502 @@
+//! EDBCF_AV and EDBCF_NW (D. Pickup, X. Sun, P. L. Rosin and R. R. Martin; Lian et al. 2015,
+//! SHREC'15 non-rigid track, section 5.11; card 7 of `shared/methods/cards.md`): every shape is
+//! bent into a canonical form ([`canonical`]) and the canonical forms are compared by CM-BOF
+//! (Z. Lian, A. Godil, X. Sun and J. Xiao, Machine Vision and Applications 2013), following
+//! Pickup's public `view-based-3d-shape-retrieval` code (card 7b):
+//!
+//! 1. The canonical form is centred on its vertex centroid and scaled to radius 1, then put in
+//!    its principal frame (`nonrigid_render::principal_frame`, the area-weighted PCA).
+//! 2. 66 orthographic 256 x 256 depth views from the twice-subdivided octahedron
+//!    (`nonrigid_render::views`; near plane 0, far 1, background 1).
+//! 3. SIFT with `vl_sift`'s defaults on each float depth image (`nonrigid_render::sift`).
+//! 4. The fitted model: a codebook of 1,500 SIFT descriptors drawn at random from the database's
+//!    (no k-means: CM-BOF's "clustering is not necessary"), one per run.
+//! 5. Per view a raw histogram of nearest words (squared L2 on the `u8` descriptors).
+//! 6. View dissimilarity `DMaxHist(h1, h2) = 1 - sum min(h1, h2) / max(|h1|, |h2|)` (0 when both
+//!    are empty, 1 when one is), and model distance by clock matching: the minimum over the 24
+//!    rotations of the octahedron of the sum of view dissimilarities under the induced view
+//!    permutation. The sum is accumulated in fixed point (2^-40), so the distance is exactly
+//!    symmetric whatever the order of the terms.
+//!
+//! **Deviation.** Pickup's pose step also tries the rotation of maximal rectilinearity (Nelder-Mead
+//! from 30 starts) and keeps whichever of PCA and it shows fewer foreground pixels in the three
+//! axis views; only the PCA candidate is computed here (noted in every run's notes). Clock
+//! matching absorbs the axis-order and sign ambiguity of the PCA frame.
+//!
+//! **Descriptor layout** (variable length, f32): `[views, words]`, then per view
+//! `[total count, non-empty bins, (bin, count) x non-empty bins]`.
+//!
+//! **Caching.** Each shape's canonical form (with its stress trace) and its per-view SIFT
+//! descriptors are cached, keyed by content hash, variant and every parameter; the codebook is
+//! keyed by the parameters, seed and the database's content hashes.
+
+pub mod canonical;
+
+pub use canonical::{canonical_form, CanonicalForm, CanonicalParams, Variant};
+
+use crate::family::{
+    check_wanted, decode_state, Context, Description, Dissimilarity, Family, MethodError, Model,
+    ModelState, ShapeSet,
+};
+use crate::sv_lsf::shape_seed;
+use nonrigid_mesh::TriMesh;
+use nonrigid_render::{depth_views, principal_frame, sift, view_permutations, SiftParams};
+use rand::seq::index::sample as sample_indices;
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+use std::sync::Arc;
+
+/// The run of padded feature points.
+pub const RUN_AV: &str = "EDBCF_AV";
+/// The run of normalised weights (eq. 22).
+pub const RUN_NW: &str = "EDBCF_NW";
+const RUNS: [&str; 2] = [RUN_AV, RUN_NW];
+/// SIFT descriptor length.
+const DIM: usize = 128;
+
+/// Every parameter of the two runs; [`Default`] is the paper's (and Pickup's code's) setting.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct EdbcfParams {
+    /// The canonical form.
+    pub canonical: CanonicalParams,
+    /// Depth image side in pixels (256).
+    pub image_side: u32,
+    /// Subdivisions of the octahedron giving the views (2: 66 views).
+    pub view_levels: u32,
+    /// Codebook size (1,500).
+    pub words: usize,
+}
+
+impl Default for EdbcfParams {
+    fn default() -> Self {
+        EdbcfParams {
+            canonical: CanonicalParams::default(),
+            image_side: 256,
+            view_levels: 2,
+            words: 1500,
+        }
+    }
+}
+
+/// The fitted model: one random codebook per run, `words x 128` bytes, row-major.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct EdbcfModel {
+    /// `(run, codebook)` in model run order.
+    pub codebooks: Vec<(String, Vec<u8>)>,
+}
+
+/// Per-view SIFT descriptors of one shape: `views[v]` is `count x 128` bytes.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct ViewFeatures {
+    /// Descriptors of each view, concatenated rows.
+    pub views: Vec<Vec<u8>>,
+    /// Stress trace of the canonical form (initial first).
+    pub stress: Vec<f64>,
+    /// Whether SMACOF converged within the iteration limit.
+    pub converged: bool,
+    /// Local maxima of the conformal factor among the feature points (and how many were used).
+    pub feature_points: (usize, usize),
+}
+
+/// The family.
+#[derive(Debug, Clone, Default)]
+pub struct Edbcf {
+    /// Parameters.
+    pub params: EdbcfParams,
+}
+
+fn variant_of(run: &str) -> Result<Variant, MethodError> {
+    match run {
+        RUN_AV => Ok(Variant::Av),
+        RUN_NW => Ok(Variant::Nw),
+        other => Err(MethodError::Failed(format!("EDBCF has no run {other}"))),
+    }
+}
+
+impl Edbcf {
+    /// The CM-BOF views' SIFT descriptors of the canonical form of `mesh` (cached).
+    pub fn view_features(
+        &self,
+        mesh: &TriMesh,
+        hash: &str,
+        variant: Variant,
+        ctx: &Context,
+    ) -> Result<ViewFeatures, MethodError> {
+        let key = format!(
+            "edbcf-v1;{hash};{variant:?};{:?};seed={}",
+            self.params, ctx.seed
+        );
+        ctx.cached("edbcf-views", &key, || {
+            let form = canonical_form(
+                mesh,
+                variant,
+                &self.params.canonical,
+                shape_seed(ctx.seed, hash),
+            )
+            .map_err(MethodError::Failed)?;
+            let views = self.cmbof_features(&TriMesh {
+                positions: form.positions.clone(),
+                triangles: mesh.triangles.clone(),
+            })?;
+            Ok(ViewFeatures {
+                views,
+                stress: form.stress,
+                converged: form.converged,
+                feature_points: (form.local_maxima, form.feature_points.len()),
+            })
+        })
+    }
+
+    /// SIFT descriptors of the 66 depth views of a mesh after CM-BOF's normalisation.
+    pub fn cmbof_features(&self, mesh: &TriMesh) -> Result<Vec<Vec<u8>>, MethodError> {
+        let fail = |e: nonrigid_render::RenderError| MethodError::Failed(e.to_string());
+        let scaled = canonical::normalise_scale(mesh).map_err(MethodError::Failed)?;
+        let frame = principal_frame(&scaled).map_err(fail)?;
+        let mut posed = frame.apply(&scaled);
+        // The PCA frame is centred on the area centroid: rescale into the unit ball again.
+        let r = posed
+            .positions
+            .iter()
+            .map(|p| (p[0] * p[0] + p[1] * p[1] + p[2] * p[2]).sqrt())
+            .fold(0.0, f64::max);
+        if r > 0.0 {
+            posed
+                .positions
+                .iter_mut()
+                .for_each(|p| *p = p.map(|c| c / r));
+        }
+        let dirs = nonrigid_render::geodesic_sphere(self.params.view_levels);
+        let side = self.params.image_side;
+        let images = depth_views(&posed, &dirs, side).map_err(fail)?;
+        use rayon::prelude::*;
+        images
+            .par_iter()
+            .map(|img| {
+                let f = sift(img, side as usize, side as usize, &SiftParams::default())
+                    .map_err(fail)?;
+                let mut out = Vec::with_capacity(f.len() * DIM);
+                for x in f {
+                    out.extend_from_slice(&x.descriptor);
+                }
+                Ok(out)
+            })
+            .collect()
+    }
+
+    /// Histogram of nearest codebook words of each view, in the descriptor layout of the
+    /// module doc.
+    pub fn encode(&self, features: &ViewFeatures, codebook: &[u8]) -> Vec<f32> {
+        let words = codebook.len() / DIM;
+        let mut out = vec![features.views.len() as f32, words as f32];
+        for view in &features.views {
+            let mut counts: Vec<u32> = vec![0; words];
+            for d in view.chunks_exact(DIM) {
+                let mut best = (u32::MAX, 0usize);
+                for (w, c) in codebook.chunks_exact(DIM).enumerate() {
+                    let mut s = 0u32;
+                    for k in 0..DIM {
+                        let e = d[k] as i32 - c[k] as i32;
+                        s += (e * e) as u32;
+                    }
+                    if s < best.0 {
+                        best = (s, w);
+                    }
+                }
+                counts[best.1] += 1;
+            }
+            let nz: Vec<(usize, u32)> = counts
+                .iter()
+                .enumerate()
+                .filter(|(_, &c)| c > 0)
+                .map(|(b, &c)| (b, c))
+                .collect();
+            out.push((view.len() / DIM) as f32);
+            out.push(nz.len() as f32);
+            for (b, c) in nz {
+                out.push(b as f32);
+                out.push(c as f32);
+            }
+        }
+        out
+    }
+}
+
+/// A decoded descriptor: per view, total count and sparse `(bin, count)` entries.
+fn decode(d: &[f32]) -> Option<Vec<(u32, Vec<(u32, u32)>)>> {
+    let views = *d.first()? as usize;
+    let mut at = 2;
+    let mut out = Vec::with_capacity(views);
+    for _ in 0..views {
+        let total = *d.get(at)? as u32;
+        let nz = *d.get(at + 1)? as usize;
+        let mut bins = Vec::with_capacity(nz);
+        for k in 0..nz {
+            bins.push((
+                *d.get(at + 2 + 2 * k)? as u32,
+                *d.get(at + 3 + 2 * k)? as u32,
+            ));
+        }
+        at += 2 + 2 * nz;
+        out.push((total, bins));
+    }
+    Some(out)
+}
+
+/// DMaxHist of two sparse histograms (bins sorted ascending).
+pub fn dmaxhist(a: &(u32, Vec<(u32, u32)>), b: &(u32, Vec<(u32, u32)>)) -> f64 {
+    let m = a.0.max(b.0);
+    if m == 0 {
+        return 0.0;
+    }
+    let (mut i, mut j, mut inter) = (0, 0, 0u64);
+    while i < a.1.len() && j < b.1.len() {
+        match a.1[i].0.cmp(&b.1[j].0) {
+            std::cmp::Ordering::Less => i += 1,
+            std::cmp::Ordering::Greater => j += 1,
+            std::cmp::Ordering::Equal => {
+                inter += a.1[i].1.min(b.1[j].1) as u64;
+                i += 1;
+                j += 1;
+            }
+        }
+    }
+    1.0 - inter as f64 / m as f64
+}
+
+/// Clock matching: the minimum over `perms` of the sum of DMaxHist between view `i` of `a` and
+/// view `p[i]` of `b`, summed in fixed point so that the result is exactly symmetric.
+pub fn clock_distance(a: &[f32], b: &[f32], perms: &[Vec<usize>]) -> f64 {
+    let (Some(ha), Some(hb)) = (decode(a), decode(b)) else {
+        return f64::INFINITY;
+    };
+    if ha.len() != hb.len() {
+        return f64::INFINITY;
+    }
+    const SCALE: f64 = (1u64 << 40) as f64;
+    let n = ha.len();
+    // Each view pair once: a view i meets at most 24 views of b.
+    let mut cache: std::collections::HashMap<(usize, usize), u64> = Default::default();
+    let mut best = u64::MAX;
+    for p in perms {
+        if p.len() != n {
+            return f64::INFINITY;
+        }
+        let mut s = 0u64;
+        for (i, &j) in p.iter().enumerate() {
+            s += *cache
+                .entry((i, j))
+                .or_insert_with(|| (dmaxhist(&ha[i], &hb[j]) * SCALE).round() as u64);
+        }
+        best = best.min(s);
+    }
+    best as f64 / SCALE
+}
+
+impl Family for Edbcf {
+    fn id(&self) -> &'static str {
+        "edbcf"
+    }
+
+    fn runs(&self) -> &'static [&'static str] {
+        &RUNS
+    }
+
+    fn params(&self) -> String {
+        let p = &self.params;
+        format!(
+            "alpha={} beta_AV={} beta_NW={} SMACOF<= {} its tol {}; {} views {}x{} depth, \
+             VLFeat SIFT defaults, random codebook {} words, DMaxHist, clock matching (24)",
+            p.canonical.alpha,
+            p.canonical.beta_av,
+            p.canonical.beta_nw,
+            p.canonical.max_iterations,
+            p.canonical.tolerance,
+            nonrigid_render::geodesic_sphere(p.view_levels).len(),
+            p.image_side,
+            p.image_side,
+            p.words
+        )
+    }
+
+    fn fit(&self, shapes: &ShapeSet, wanted: &[&str], ctx: &Context) -> Result<Model, MethodError> {
+        check_wanted(self, wanted)?;
+        let mut codebooks = Vec::new();
+        let mut notes = vec![
+            "CM-BOF pose: PCA only (Pickup's rectilinearity candidate is not computed)".into(),
+        ];
+        for run in RUNS.iter().filter(|r| wanted.contains(r)) {
+            let variant = variant_of(run)?;
+            let feats = ctx.per_shape(
+                &format!("edbcf: {run} canonical forms + SIFT"),
+                shapes,
+                |i, mesh, hash| {
+                    self.view_features(mesh, hash, variant, ctx)
+                        .map_err(|e| e.at(i))
+                },
+            )?;
+            // All descriptors of the database, in shape and view order; draw `words` of them.
+            let mut all: Vec<&[u8]> = Vec::new();
+            for f in &feats {
+                for v in &f.views {
+                    all.extend(v.chunks_exact(DIM));
+                }
+            }
+            if all.is_empty() {
+                return Err(MethodError::Failed(format!(
+                    "{run}: no SIFT keypoint in any view of the database"
+                )));
+            }
+            let k = self.params.words.min(all.len());
+            if k < self.params.words {
+                notes.push(format!(
+                    "{run}: codebook of {k} words (the database has only {k} descriptors)"
+                ));
+            }
+            let mut rng = ChaCha8Rng::seed_from_u64(ctx.seed ^ 0xedbc_f000 ^ variant as u64);
+            let mut pick: Vec<usize> = sample_indices(&mut rng, all.len(), k).into_vec();
+            pick.sort_unstable();
+            let mut book = Vec::with_capacity(k * DIM);
+            for i in pick {
+                book.extend_from_slice(all[i]);
+            }
+            codebooks.push((run.to_string(), book));
+        }
+        Ok(Model::new(
+            self,
+            wanted,
+            ctx,
+            shapes.hashes.clone(),
+            notes,
+            EdbcfModel { codebooks },
+        ))
+    }
+
+    fn describe(
+        &self,
+        model: &Model,
+        mesh: &TriMesh,
+        hash: &str,
+        ctx: &Context,
+    ) -> Result<Description, MethodError> {
+        let state: &EdbcfModel = model.state()?;
+        let mut out = Description::default();
+        for run in model.runs() {
+            let variant = variant_of(run)?;
+            let book = &state
+                .codebooks
+                .iter()
+                .find(|(r, _)| r == run)
+                .ok_or_else(|| {
+                    MethodError::Failed(format!("the EDBCF model has no codebook for {run}"))
+                })?
+                .1;
+            let f = self.view_features(mesh, hash, variant, ctx)?;
+            if !f.converged {
+                out.warnings.push(format!(
+                    "{run}: canonical form did not converge within {} SMACOF iterations (used as is)",
+                    self.params.canonical.max_iterations
+                ));
+            }
+            out.descriptors.push(self.encode(&f, book));
+        }
+        Ok(out)
+    }
+
+    fn dissimilarity(&self, model: &Model, run: &str) -> Result<Dissimilarity, MethodError> {
+        model.run_index(run)?;
+        let views = nonrigid_render::geodesic_sphere(self.params.view_levels);
+        let perms = view_permutations(&views).map_err(|e| MethodError::Failed(e.to_string()))?;
+        Ok(Arc::new(move |a, b| clock_distance(a, b, &perms)))
+    }
+
+    fn decode_state(&self, bytes: &[u8]) -> Result<Arc<dyn ModelState>, MethodError> {
+        decode_state::<EdbcfModel>(bytes)
+    }
+}
+
+/// The stress trace and convergence of `run`'s canonical form of one mesh (for
+/// `nonrigid describe --verbose`); computed or read from the cache.
+pub fn stress_trace(
+    mesh: &TriMesh,
+    hash: &str,
+    run: &str,
+    ctx: &Context,
+) -> Result<(Vec<f64>, bool), MethodError> {
+    let f = Edbcf::default().view_features(mesh, hash, variant_of(run)?, ctx)?;
+    Ok((f.stress, f.converged))
+}
+
+/// The family with the paper's parameters.
+pub fn family() -> Option<Box<dyn Family>> {
+    Some(Box::new(Edbcf::default()))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn hist(total: u32, bins: &[(u32, u32)]) -> Vec<f32> {
+        let mut v = vec![total as f32, bins.len() as f32];
+        for &(b, c) in bins {
+            v.push(b as f32);
+            v.push(c as f32);
+        }
+        v
+    }
+
+    /// A descriptor of 66 views with made-up histograms.
+    fn descriptor(seed: u32) -> Vec<Vec<f32>> {
+        (0..66u32)
+            .map(|v| {
+                let a = (v * 7 + seed) % 13;
+                let b = a + 1 + (v + seed) % 5;
+                hist(a % 4 + 1 + (b % 3), &[(a, a % 4 + 1), (b, b % 3)])
+                    .into_iter()
+                    .collect()
+            })
+            .collect()
+    }
+
+    fn flatten(views: &[Vec<f32>]) -> Vec<f32> {
+        let mut out = vec![views.len() as f32, 20.0];
+        for v in views {
+            out.extend_from_slice(v);
+        }
+        out
+    }
+
+    #[test]
+    fn dmaxhist_by_hand() {
+        let a = (5, vec![(1, 3), (4, 2)]);
+        let b = (4, vec![(1, 1), (2, 1), (4, 2)]);
+        // min-sum 1 + 2 = 3, max total 5.
+        assert!((dmaxhist(&a, &b) - 0.4).abs() < 1e-12);
+        assert_eq!(dmaxhist(&(0, vec![]), &(0, vec![])), 0.0);
+        assert_eq!(dmaxhist(&(0, vec![]), &b), 1.0);
+    }
+
+    #[test]
+    fn clock_matching_a_rotated_copy_gives_zero() {
+        let views = nonrigid_render::cmbof_views();
+        let perms = view_permutations(&views).unwrap();
+        let a = descriptor(3);
+        for p in perms.iter().skip(1).step_by(5) {
+            // The rotated copy sees in view p[i] what the model sees in view i.
+            let mut b = vec![Vec::new(); 66];
+            for (i, &j) in p.iter().enumerate() {
+                b[j] = a[i].clone();
+            }
+            let (fa, fb) = (flatten(&a), flatten(&b));
+            assert_eq!(clock_distance(&fa, &fb, &perms), 0.0);
+            assert_eq!(clock_distance(&fb, &fa, &perms), 0.0);
+            // Without the rotations the copy is far.
+            assert!(clock_distance(&fa, &fb, &perms[..1]) > 1.0);
+        }
+        let c = flatten(&descriptor(8));
+        let (fa, d) = (flatten(&a), clock_distance(&flatten(&a), &c, &perms));
+        assert!(d > 0.0);
+        assert_eq!(d, clock_distance(&c, &fa, &perms), "exactly symmetric");
+        assert_eq!(clock_distance(&fa, &[1.0], &perms), f64::INFINITY);
+    }
+}
