@@ -124,6 +124,11 @@ pub struct SphParams {
     pub lambda2: f64,
     /// Cells of each shape whose curves are sparse-coded and pooled (4,096).
     pub coded_cells: usize,
+    /// Coordinate-descent sweeps per code, at most (200).
+    pub coding_sweeps: usize,
+    /// A code stops when no coefficient moves by more than this in a sweep (1e-6; the
+    /// descriptor is a mean of thousands of codes, so finer codes change nothing visible).
+    pub coding_tolerance: f64,
 }
 
 impl Default for SphParams {
@@ -147,6 +152,8 @@ impl Default for SphParams {
             lambda1: 0.15,
             lambda2: 0.01,
             coded_cells: 4096,
+            coding_sweeps: 200,
+            coding_tolerance: 1e-6,
         }
     }
 }
@@ -179,6 +186,8 @@ impl SphParams {
         SparseParams {
             lambda1: self.lambda1,
             lambda2: self.lambda2,
+            max_sweeps: self.coding_sweeps,
+            tol: self.coding_tolerance,
             ..SparseParams::default()
         }
     }
@@ -568,7 +577,7 @@ impl Family for Sph {
         let p = &self.params;
         format!(
             "{} interior cells (within {}), {} rho log-spaced {}..{} voxels, CG to {:e} with \
-             Galerkin warm starts; SPEM {} maps (Legendre sign rule); VLAD k = {:?} on {} SPEM \
+             Galerkin warm starts; SPEM {} maps (Legendre + database-reference signs); VLAD k = {:?} on {} SPEM \
              vectors, L2 then signed sqrt; dictionaries {:?} atoms on {} curves ({} batches of \
              {}), lambda1 = {}, lambda2 = {}, {} coded cells per shape, mean-pooled, signed sqrt; L1",
             p.interior_cells,
