@@ -39,9 +39,11 @@ fn runs_lists_all_paper_runs_and_baselines() {
     assert_eq!(text.lines().count(), 40, "{text}");
     let snu = text.lines().find(|l| l.starts_with("SNU_1 ")).unwrap();
     assert!(snu.contains("implemented") && snu.contains("5.1"));
+    // Every run of Table 1 now has a family.
+    assert!(!text.contains("not yet"), "{text}");
     assert!(text
         .lines()
-        .any(|l| l.starts_with("SID-1 ") && l.contains("not yet")));
+        .any(|l| l.starts_with("SID-1 ") && l.contains("implemented")));
     assert!(text.lines().any(|l| l.starts_with("HAPT_run1 ")
         && l.contains("implemented")
         && !l.contains("not yet")));

@@ -39,11 +39,14 @@ pub struct Pca {
     pub dim: usize,
 }
 
-/// The eigenvalues (ascending) and eigenvectors of the symmetric `m`.
+/// The eigenvalues (ascending) and eigenvectors of the symmetric `m`, checked.
 ///
-/// faer's parallel dense solver has been seen, rarely and not reproducibly, to return
-/// non-finite values or fail under heavy concurrent load; a result that is not finite is
-/// therefore solved again on one thread (the usual case takes the first solve unchanged).
+/// faer's dense solver has been seen, rarely and only under heavy concurrent load on this
+/// project's 2-core machines, to return non-finite values or a wrong but finite
+/// decomposition (residuals of `1e-2` where exact solves give `1e-13`, never when re-run). A
+/// result is therefore accepted only when it is finite and `|m u - lambda u| <= 1e-8 |m|_F`
+/// for every pair (one extra matrix product); otherwise it is solved again, up to four
+/// times, then once more on one thread.
 fn sym_eigen(m: &Mat<f64>, what: &'static str) -> Result<(Vec<f64>, Mat<f64>)> {
     let solve = || -> Result<(Vec<f64>, Mat<f64>)> {
         let e = m
@@ -56,11 +59,31 @@ fn sym_eigen(m: &Mat<f64>, what: &'static str) -> Result<(Vec<f64>, Mat<f64>)> {
         let vals: Vec<f64> = (0..m.nrows()).map(|i| s[i]).collect();
         Ok((vals, e.U().to_owned()))
     };
+    let scale = m.norm_l2();
     let finite = |(vals, vecs): &(Vec<f64>, Mat<f64>)| {
-        vals.iter().all(|v| v.is_finite())
-            && (0..vecs.ncols()).all(|j| (0..vecs.nrows()).all(|i| vecs[(i, j)].is_finite()))
+        let all_finite = vals.iter().all(|v| v.is_finite())
+            && (0..vecs.ncols()).all(|j| (0..vecs.nrows()).all(|i| vecs[(i, j)].is_finite()));
+        if !all_finite {
+            return false;
+        }
+        let mut mu = Mat::<f64>::zeros(m.nrows(), vecs.ncols());
+        matmul(&mut mu, Accum::Replace, m, vecs, 1.0, Par::Seq);
+        (0..vecs.ncols()).all(|j| {
+            let r2: f64 = (0..vecs.nrows())
+                .map(|i| (mu[(i, j)] - vals[j] * vecs[(i, j)]).powi(2))
+                .sum();
+            r2.sqrt() <= 1e-8 * scale.max(f64::MIN_POSITIVE)
+        })
     };
-    match solve() {
+    let mut first = solve();
+    for _ in 1..4 {
+        match &first {
+            Ok(r) if finite(r) => break,
+            Err(_) => break,
+            _ => first = solve(),
+        }
+    }
+    match first {
         Ok(r) if finite(&r) => Ok(r),
         first => {
             let again = rayon::ThreadPoolBuilder::new()
@@ -73,7 +96,7 @@ fn sym_eigen(m: &Mat<f64>, what: &'static str) -> Result<(Vec<f64>, Mat<f64>)> {
                     Err(e) => Err(e),
                     Ok(_) => Err(EncodeError::Eigen {
                         what,
-                        reason: "non-finite eigenpairs, twice".into(),
+                        reason: "the decomposition failed its residual check five times".into(),
                     }),
                 },
             }

@@ -2,8 +2,8 @@
 //! approximate graph over the million with its recall@10 against exact search.
 //!
 //! `cargo bench -p nonrigid-index --bench search` (set `NONRIGID_BENCH_N` to change the large
-//! collection's size, `NONRIGID_BENCH_SKIP_ANN` to skip the graph, whose one-thread build of a
-//! million points takes minutes).
+//! collection's size, `NONRIGID_BENCH_SKIP_ANN` to skip the graph, whose build over a million
+//! points takes minutes); it prints recall@10 and time per query for several beam widths.
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use nonrigid_encode::Distance;
@@ -57,21 +57,31 @@ fn bench(c: &mut Criterion) {
     )
     .expect("L2 has a graph");
     eprintln!(
-        "graph of {n} x 50-D built in {:.1} s (one thread)",
-        t0.elapsed().as_secs_f64()
+        "graph of {n} x 50-D built in {:.1} s on {} threads",
+        t0.elapsed().as_secs_f64(),
+        rayon::current_num_threads()
     );
     let queries = random(200, 50, 4);
-    let mut total = 0.0;
-    for i in 0..queries.len() {
-        let q = queries.row(i);
-        let exact = exact_top_k(&big, q, &l2, 10);
-        total += recall(&exact, &ann.search(&big, q, 10));
+    let exact: Vec<_> = (0..queries.len())
+        .map(|i| exact_top_k(&big, queries.row(i), &l2, 10))
+        .collect();
+    let mut ann = ann;
+    let chosen = ann.params.ef_search;
+    for ef in [32, 64, 96, 128, 192, 256, chosen] {
+        ann.params.ef_search = ef;
+        let t = Instant::now();
+        let found: Vec<_> = (0..queries.len())
+            .map(|i| ann.search(&big, queries.row(i), 10))
+            .collect();
+        let per_query = t.elapsed().as_secs_f64() * 1e3 / queries.len() as f64;
+        let total: f64 = exact.iter().zip(&found).map(|(e, a)| recall(e, a)).sum();
+        eprintln!(
+            "ef {ef:>3}: recall@10 {:.4} over {} queries, {per_query:.3} ms per query",
+            total / queries.len() as f64,
+            queries.len()
+        );
     }
-    eprintln!(
-        "approximate recall@10 over {} queries: {:.4}",
-        queries.len(),
-        total / queries.len() as f64
-    );
+    ann.params.ef_search = chosen;
     c.bench_function(&format!("approximate top 10 of {n} x 50-D (L2)"), |b| {
         b.iter(|| ann.search(&big, &q, 10))
     });

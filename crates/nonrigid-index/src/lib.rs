@@ -21,6 +21,7 @@
 //! assert_eq!(hits[1].shape, 0);
 //! ```
 
+pub mod hnsw;
 pub mod manifest;
 pub mod search;
 pub mod store;
@@ -672,10 +673,10 @@ impl Index {
             Some(rel) => {
                 let path = self.dir.join(rel);
                 let bytes = std::fs::read(&path).map_err(|e| IndexError::io(&path, e))?;
-                Some(
-                    Ann::from_bytes(&bytes)
-                        .map_err(|e| IndexError::Format(format!("{}: {e}", path.display())))?,
-                )
+                let bad = |e: String| IndexError::Format(format!("{}: {e}", path.display()));
+                let ann = Ann::from_bytes(&bytes).map_err(bad)?;
+                ann.check(self.descriptors(run)?).map_err(bad)?;
+                Some(ann)
             }
         };
         Ok(self.anns[k].get_or_init(|| a).as_ref())

@@ -4,15 +4,13 @@
 //! parallel blocks, keeping each block's best `k` in a bounded heap; it works for every run,
 //! whatever its dissimilarity. Ties are broken by shape id, so results are deterministic.
 //!
-//! **Approximate** ([`Ann`]) is a hierarchical navigable small world graph (Malkov and Yashunin,
-//! "Efficient and robust approximate nearest neighbor search using HNSW graphs", IEEE TPAMI
-//! 2020) from the `instant-distance` crate, for runs compared by L1, L2 or cosine (cosine as L2
-//! between unit vectors, which ranks the same since `|a - b|^2 = 2 - 2 cos`). It is built in a
-//! one-thread pool with the index's seed, so the same descriptors and seed give the same graph
-//! bytes; the returned dissimilarities are the run's own, recomputed for the found rows.
+//! **Approximate** ([`Ann`]) is a hierarchical navigable small world graph ([`crate::hnsw`]) for
+//! runs compared by L1, L2 or cosine, built in parallel yet deterministically with the index's
+//! seed, so the same descriptors and seed give the same graph bytes; the returned
+//! dissimilarities are the run's own, recomputed for the found rows.
 
+use crate::hnsw::{Hnsw, HnswParams, Metric, Rows};
 use crate::store::Descriptors;
-use instant_distance::{Builder, HnswMap, Search};
 use nonrigid_encode::Distance;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -202,27 +200,11 @@ pub fn prefiltered_top_k(
     )
 }
 
-/// A point of the approximate graph: a descriptor and the metric the graph uses on it.
-#[derive(Debug, Clone, Serialize, Deserialize)]
-pub struct AnnPoint {
-    values: Vec<f32>,
-    l1: bool,
-}
-
-impl instant_distance::Point for AnnPoint {
-    fn distance(&self, other: &Self) -> f32 {
-        let it = self.values.iter().zip(&other.values);
-        if self.l1 {
-            it.map(|(a, b)| (a - b).abs()).sum()
-        } else {
-            it.map(|(a, b)| (a - b) * (a - b)).sum::<f32>().sqrt()
-        }
-    }
-}
-
 /// Parameters of the approximate graph.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct AnnParams {
+    /// Links per node on the upper layers (twice as many on layer 0).
+    pub m: usize,
     /// Candidate list size while building (efConstruction).
     pub ef_construction: usize,
     /// Candidate list size while searching (ef); raised to `k` when smaller.
@@ -234,22 +216,27 @@ pub struct AnnParams {
 impl Default for AnnParams {
     fn default() -> Self {
         AnnParams {
+            m: 16,
             ef_construction: 100,
-            ef_search: 64,
+            ef_search: 96,
             seed: 0,
         }
     }
 }
 
-/// An approximate nearest-neighbour graph over one run's descriptors.
-#[derive(Serialize, Deserialize)]
+/// An approximate nearest-neighbour graph over one run's descriptors (the graph holds links
+/// only; the descriptors are passed to [`Ann::search`]).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Ann {
     /// The metric the run is compared by.
     pub distance: Distance,
     /// The parameters it was built with.
     pub params: AnnParams,
-    map: HnswMap<AnnPoint, usize>,
+    graph: Hnsw,
 }
+
+/// Format tag at the start of a graph file.
+const ANN_MAGIC: &[u8; 8] = b"NRHNSW01";
 
 impl Ann {
     /// Whether runs compared by `d` can have a graph.
@@ -257,72 +244,88 @@ impl Ann {
         matches!(d, Distance::L1 | Distance::L2 | Distance::Cosine)
     }
 
-    fn point(distance: Distance, row: &[f32]) -> AnnPoint {
-        let mut values = row.to_vec();
-        if distance == Distance::Cosine {
-            let n = values.iter().map(|v| v * v).sum::<f32>().sqrt();
-            if n > 0.0 {
-                values.iter_mut().for_each(|v| *v /= n);
-            }
-        }
-        AnnPoint {
-            values,
-            l1: distance == Distance::L1,
+    fn metric(d: Distance) -> Option<Metric> {
+        match d {
+            Distance::L1 => Some(Metric::L1),
+            Distance::L2 => Some(Metric::SquaredL2),
+            Distance::Cosine => Some(Metric::Cosine),
+            _ => None,
         }
     }
 
-    /// Builds the graph of `rows` (ids are row numbers); `None` for an unsupported metric.
-    pub fn build(rows: &Descriptors, distance: Distance, params: AnnParams) -> Option<Ann> {
-        if !Ann::supports(distance) {
-            return None;
-        }
-        let points: Vec<AnnPoint> = (0..rows.len())
-            .map(|i| Ann::point(distance, rows.row(i)))
-            .collect();
-        let ids: Vec<usize> = (0..rows.len()).collect();
-        let builder = Builder::default()
-            .seed(params.seed)
-            .ef_construction(params.ef_construction)
-            .ef_search(params.ef_search);
-        // One thread: the graph's insertion order, hence its bytes, do not depend on timing.
-        let map = match rayon::ThreadPoolBuilder::new().num_threads(1).build() {
-            Ok(pool) => pool.install(|| builder.build(points, ids)),
-            Err(_) => builder.build(points, ids),
-        };
-        Some(Ann {
-            distance,
-            params,
-            map,
+    fn rows(rows: &Descriptors) -> Option<Rows<'_>> {
+        let dim = rows.dim()?;
+        let start = *rows.offsets.first()?;
+        Some(Rows {
+            data: &rows.data[start..start + dim * rows.len()],
+            dim,
         })
     }
 
-    /// The approximate `k` nearest rows to `query`, with the exact dissimilarity of each.
+    /// Builds the graph of `rows` (ids are row numbers); `None` for an unsupported metric or
+    /// rows of different lengths.
+    pub fn build(rows: &Descriptors, distance: Distance, params: AnnParams) -> Option<Ann> {
+        let metric = Ann::metric(distance)?;
+        let r = Ann::rows(rows)?;
+        let graph = Hnsw::build(
+            r,
+            metric,
+            HnswParams {
+                m: params.m,
+                ef_construction: params.ef_construction,
+                seed: params.seed,
+            },
+        );
+        Some(Ann {
+            distance,
+            params,
+            graph,
+        })
+    }
+
+    /// Checks that the graph is whole and was built over `rows` (their count and length).
+    pub fn check(&self, rows: &Descriptors) -> Result<(), String> {
+        let r = Ann::rows(rows).ok_or("the descriptors have different lengths")?;
+        self.graph.check(r)
+    }
+
+    /// The approximate `k` nearest rows to `query`, with the exact dissimilarity of each; an
+    /// exact scan when the graph does not fit `rows` (see [`Ann::check`]).
     pub fn search(&self, rows: &Descriptors, query: &[f32], k: usize) -> Vec<Hit> {
-        let q = Ann::point(self.distance, query);
-        let mut search = Search::default();
-        let found: Vec<usize> = self
-            .map
-            .search(&q, &mut search)
-            .take(k.max(1))
-            .map(|item| *item.value)
-            .collect();
+        let dis = |a: &[f32], b: &[f32]| self.distance.eval(a, b);
+        let r = match Ann::rows(rows) {
+            Some(r) if r.len() == self.graph.len() && r.dim == query.len() => r,
+            _ => return exact_top_k(rows, query, &dis, k),
+        };
+        let found = self.graph.search(r, query, k, self.params.ef_search);
         best_k(
-            found.into_iter().map(|i| Hit {
-                shape: i,
-                dissimilarity: self.distance.eval(query, rows.row(i)),
+            found.into_iter().map(|(i, _)| Hit {
+                shape: i as usize,
+                dissimilarity: dis(query, rows.row(i as usize)),
             }),
             k,
         )
     }
 
-    /// The graph as bytes (bincode).
+    /// The graph as bytes: a format tag, then bincode.
     pub fn to_bytes(&self) -> Result<Vec<u8>, String> {
-        bincode::serialize(self).map_err(|e| e.to_string())
+        let mut out = ANN_MAGIC.to_vec();
+        out.extend(bincode::serialize(self).map_err(|e| e.to_string())?);
+        Ok(out)
     }
 
-    /// A graph from [`Ann::to_bytes`].
+    /// A graph from [`Ann::to_bytes`] (check it against its descriptors with [`Ann::check`]).
     pub fn from_bytes(bytes: &[u8]) -> Result<Ann, String> {
-        bincode::deserialize(bytes).map_err(|e| e.to_string())
+        let body = bytes
+            .strip_prefix(ANN_MAGIC.as_slice())
+            .ok_or("not a nonrigid graph file (format tag missing)")?;
+        use bincode::Options;
+        bincode::DefaultOptions::new()
+            .with_fixint_encoding()
+            .allow_trailing_bytes()
+            .with_limit(body.len() as u64)
+            .deserialize(body)
+            .map_err(|e| e.to_string())
     }
 }
 

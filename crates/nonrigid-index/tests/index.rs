@@ -14,9 +14,11 @@ use nonrigid_methods::sv_lsf::{SvLsf, SvLsfParams};
 use nonrigid_methods::{Family, ShapeSet};
 use std::path::{Path, PathBuf};
 
-/// The tests run one at a time: a member re-described under the load of the other tests once
-/// came back at a non-zero dissimilarity (seen once, not reproduced alone; the stop note of
-/// 12-17 records it), and a strict check must not depend on what else runs.
+/// The tests run one at a time, so that a strict check does not depend on what else runs.
+/// (Under heavy load, faer's dense eigensolver called from two threads once returned wrong
+/// pairs, which showed here as a member re-described at a non-zero dissimilarity and as
+/// merged shards that differed from the unsharded build; the solvers now check their results'
+/// residuals and solve again, see `nonrigid_spectral::eigen`.)
 static SERIAL: std::sync::Mutex<()> = std::sync::Mutex::new(());
 
 fn serial() -> std::sync::MutexGuard<'static, ()> {
@@ -119,6 +121,28 @@ fn files(dir: &Path) -> Vec<(PathBuf, Vec<u8>)> {
     }
     out.sort();
     out
+}
+
+/// Asserts two index folders hold the same files with the same bytes; on a difference names
+/// the file and the first differing byte (an assert_eq on the raw bytes prints megabytes).
+fn assert_same_tree(a: &Path, b: &Path) {
+    let (fa, fb) = (files(a), files(b));
+    let names = |f: &[(PathBuf, Vec<u8>)]| f.iter().map(|(p, _)| p.clone()).collect::<Vec<_>>();
+    assert_eq!(names(&fa), names(&fb), "{} vs {}", a.display(), b.display());
+    for ((p, x), (_, y)) in fa.iter().zip(&fb) {
+        if x != y {
+            let at = x.iter().zip(y).position(|(u, v)| u != v);
+            panic!(
+                "{} differs between {} and {}: lengths {} and {}, first difference at byte {:?}",
+                p.display(),
+                a.display(),
+                b.display(),
+                x.len(),
+                y.len(),
+                at
+            );
+        }
+    }
 }
 
 #[test]
@@ -235,7 +259,7 @@ fn rebuilds_from_the_cache_and_merged_shards_equal_the_unsharded_build() {
     // A second build from the now-warm cache gives the same bytes.
     let again = work.path().join("again");
     build_into(&again, &sources, &shapes, &cache, None);
-    assert_eq!(files(&whole), files(&again));
+    assert_same_tree(&whole, &again);
 
     let shard_dirs: Vec<PathBuf> = (0..2)
         .map(|i| work.path().join(format!("shard{i}")))
@@ -256,7 +280,7 @@ fn rebuilds_from_the_cache_and_merged_shards_equal_the_unsharded_build() {
         AnnChoice::Never,
     )
     .unwrap();
-    assert_eq!(files(&whole), files(&merged));
+    assert_same_tree(&whole, &merged);
 
     // A shard missing, or given twice, is refused.
     let e = merge(

@@ -643,8 +643,47 @@ fn fix_signs(vectors: &mut [f64], n: usize) {
     }
 }
 
-/// Dense solver: eigen of `M^-1/2 L M^-1/2`.
+/// Dense solver: eigen of `M^-1/2 L M^-1/2`, checked by its true residuals.
+///
+/// A dense decomposition is exact to round-off (residuals near `1e-10` relative), so a pair
+/// whose true residual exceeds [`DENSE_RESIDUAL_LIMIT`] means the decomposition itself came
+/// back wrong: on this project's 2-core machines faer's dense eigensolver, called from two
+/// threads at once under heavy load, returned such results a few times in a hundred
+/// (residuals `1e-4` to `5e-2`, eigenvalues off in the fifth digit), never when re-run. The
+/// decomposition is therefore repeated, up to [`DENSE_ATTEMPTS`] times, until it passes; a
+/// result that never passes is returned with a warning naming its residual.
 fn dense(lb: &LaplaceBeltrami, k: usize) -> Result<EigenPairs, SpectralError> {
+    let mut last = None;
+    for attempt in 1..=DENSE_ATTEMPTS {
+        let p = dense_once(lb, k)?;
+        if p.max_residual <= DENSE_RESIDUAL_LIMIT {
+            if attempt > 1 {
+                DENSE_RETRIES.fetch_add(attempt - 1, std::sync::atomic::Ordering::Relaxed);
+            }
+            return Ok(p);
+        }
+        last = Some(p);
+    }
+    let mut p = last.expect("at least one attempt");
+    p.warnings.push(format!(
+        "the dense eigensolver's result failed its residual check {DENSE_ATTEMPTS} times \
+         (largest true residual {:.1e}, limit {DENSE_RESIDUAL_LIMIT:.0e})",
+        p.max_residual
+    ));
+    Ok(p)
+}
+
+/// The largest true residual a dense solve may have (exact solves give about `1e-10`).
+pub const DENSE_RESIDUAL_LIMIT: f64 = 1e-7;
+
+/// How many times a dense solve is tried before its result is returned with a warning.
+const DENSE_ATTEMPTS: usize = 4;
+
+/// Dense solves repeated because a result failed its residual check (a diagnostic).
+pub static DENSE_RETRIES: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
+
+/// One dense decomposition (see [`dense`]).
+fn dense_once(lb: &LaplaceBeltrami, k: usize) -> Result<EigenPairs, SpectralError> {
     let n = lb.n();
     let isq: Vec<f64> = lb.mass.iter().map(|m| 1.0 / m.sqrt()).collect();
     let mut s = Mat::<f64>::zeros(n, n);

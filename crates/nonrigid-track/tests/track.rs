@@ -139,16 +139,20 @@ fn corrupt_mesh_stops_the_track_unless_skipped() {
 }
 
 #[test]
-fn unknown_and_unimplemented_runs_are_refused() {
+fn unknown_runs_are_refused_and_every_paper_run_has_a_family() {
     let db = tempfile::tempdir().unwrap();
     let out = tempfile::tempdir().unwrap();
     let mut opts = options(db.path(), out.path());
     opts.runs = RunSelection::parse("NoSuchRun");
     assert!(matches!(run_track(&opts), Err(TrackError::UnknownRun(_))));
-    // A Table 1 run that no family makes yet.
-    opts.runs = RunSelection::parse("SID-1");
-    assert!(matches!(
-        run_track(&opts),
-        Err(TrackError::NotImplemented(_))
-    ));
+    // Every Table 1 run has a family now, so none is refused as not implemented.
+    for run in nonrigid_methods::registry::paper_runs() {
+        assert!(
+            nonrigid_methods::registry::families()
+                .iter()
+                .any(|f| f.runs().contains(&run.name)),
+            "{} has no family",
+            run.name
+        );
+    }
 }
