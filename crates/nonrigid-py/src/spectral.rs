@@ -276,7 +276,7 @@ fn times_arg(times: Option<&Bound<'_, PyAny>>) -> PyResult<Option<Vec<f64>>> {
 }
 
 fn signature_out(py: Python<'_>, data: Vec<f64>, n: usize) -> PyResult<Bound<'_, PyArray2<f64>>> {
-    let m = if n == 0 { 0 } else { data.len() / n };
+    let m = data.len().checked_div(n).unwrap_or(0);
     arrays::matrix_out(py, data, n, m)
 }
 
