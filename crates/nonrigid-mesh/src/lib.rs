@@ -1,5 +1,6 @@
 //! Triangle meshes for non-rigid shape retrieval: the [`TriMesh`] type, its derived geometry and
-//! topology, file formats, checks and repair, normalisation, sampling and geodesics.
+//! topology, file formats, checks and repair, normalisation, sampling, geodesics, surface
+//! distances and the perturbations of robustness studies.
 //!
 //! ```
 //! use nonrigid_mesh::TriMesh;
@@ -13,10 +14,12 @@
 
 pub mod cache;
 pub mod check;
+pub mod distance;
 pub mod error;
 pub mod geodesic;
 pub mod io;
 pub mod normalize;
+pub mod perturb;
 pub mod primitives;
 pub mod repair;
 pub mod sample;

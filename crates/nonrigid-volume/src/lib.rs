@@ -1,8 +1,9 @@
 //! Voxel grids of triangle meshes, for the volumetric shape descriptors (HAPT, SPH): a
 //! [`VoxelGrid`] type, inside/outside classification of voxel centres by the generalised
 //! winding number (fast, by a hierarchy), exact ball convolutions, and the enclosed volume by
-//! the divergence theorem; the interior as a 6-connected lattice with the screened Poisson
-//! equation solved on it by conjugate gradients ([`poisson`]).
+//! the divergence theorem, iso-surfaces by marching tetrahedra, and watertight remeshing of any
+//! triangle soup ([`watertight`]); the interior as a 6-connected lattice with the screened
+//! Poisson equation solved on it by conjugate gradients ([`poisson`]).
 //!
 //! ```
 //! use nonrigid_mesh::primitives::icosphere;
@@ -19,6 +20,8 @@ pub mod enclosed;
 pub mod error;
 pub mod grid;
 pub mod poisson;
+pub mod surface;
+pub mod watertight;
 pub mod winding;
 
 pub use ball::{ball_sums_at, Ball, RowPrefix};
@@ -29,4 +32,6 @@ pub use poisson::{
     hyperfield, interior_lattice, CgParams, CgReport, Hyperfield, InteriorLattice, ScreenedPoisson,
     WarmStart,
 };
+pub use surface::extract_isosurface;
+pub use watertight::{make_watertight, WatertightLog};
 pub use winding::{is_inside, WindingNumberTree};
