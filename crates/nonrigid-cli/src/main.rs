@@ -1,10 +1,13 @@
 //! `nonrigid`: the one binary. Argument parsing and wiring only; every algorithm lives in a
 //! library crate. Each subcommand has its own module with an `Args` struct and a `run` function.
 
+mod cache_cmd;
 mod error;
 mod eval_cmd;
 mod index_cmd;
 mod mesh_cmd;
+mod perturb_cmd;
+mod robustness_cmd;
 mod serve_cmd;
 mod spectral_cmd;
 mod synth_cmd;
@@ -49,6 +52,13 @@ enum Command {
     Query(index_cmd::QueryArgs),
     /// Serve an index: a JSON API and a web page (drop a mesh, see the most similar shapes).
     Serve(serve_cmd::ServeArgs),
+    /// See and bound the per-mesh cache: `du` (size per kind) and `clean`.
+    #[command(subcommand)]
+    Cache(cache_cmd::CacheCommand),
+    /// Write a perturbed copy of a database (noise, remeshing, decimation, holes, ...).
+    Perturb(perturb_cmd::PerturbArgs),
+    /// Every run's NN, FT and DCG against perturbation levels: robustness.html with figures.
+    Robustness(robustness_cmd::RobustnessArgs),
 }
 
 fn main() {
@@ -73,6 +83,9 @@ fn main() {
         Command::Index(c) => index_cmd::run(c),
         Command::Query(a) => index_cmd::run_query(a),
         Command::Serve(a) => serve_cmd::run(a),
+        Command::Cache(c) => cache_cmd::run(c),
+        Command::Perturb(a) => perturb_cmd::run(a),
+        Command::Robustness(a) => robustness_cmd::run(a),
     };
     if let Err(err) = result {
         eprintln!("error: {}", error::message(&err));

@@ -1,5 +1,5 @@
-//! `nonrigid mesh info|convert|repair`: wiring from arguments to `nonrigid_mesh`'s `io`,
-//! `check` and `repair`.
+//! `nonrigid mesh info|convert|repair|watertight`: wiring from arguments to `nonrigid_mesh`'s
+//! `io`, `check` and `repair`, and to `nonrigid_volume::watertight`.
 
 use crate::error::bad_input;
 use clap::Subcommand;
@@ -42,6 +42,19 @@ pub enum MeshCommand {
         #[arg(long)]
         json: bool,
     },
+    /// Remesh any triangle soup into a closed, oriented, 2-manifold mesh of one component
+    /// (generalised winding number, marching tetrahedra, quadric decimation to about the
+    /// input's vertex count; inner structures and fragments removed).
+    Watertight {
+        /// Input mesh file.
+        input: PathBuf,
+        /// Output mesh file.
+        output: PathBuf,
+        /// Voxels along the longest side of the bounding box (the surface is within about two
+        /// voxels of the input's).
+        #[arg(long, default_value_t = nonrigid_volume::watertight::DEFAULT_RESOLUTION)]
+        resolution: usize,
+    },
 }
 
 /// Runs a mesh subcommand.
@@ -51,6 +64,31 @@ pub fn run(cmd: MeshCommand) -> anyhow::Result<()> {
         MeshCommand::Convert { input, output } => {
             let mesh = read_mesh(&input).map_err(bad_input)?;
             write_out(&output, &mesh)
+        }
+        MeshCommand::Watertight {
+            input,
+            output,
+            resolution,
+        } => {
+            let mesh = read_mesh(&input).map_err(bad_input)?;
+            let (fixed, log) = nonrigid_volume::make_watertight(&mesh, resolution)
+                .map_err(|e| bad_input(format!("{}: {e}", input.display())))?;
+            write_out(&output, &fixed)?;
+            let r = check(&fixed);
+            println!(
+                "{}: {} -> {} vertices, {} -> {} faces; voxel side {:.4e}, extracted {} vertices \
+                 in {} components (largest kept); watertight: {}",
+                output.display(),
+                mesh.num_vertices(),
+                fixed.num_vertices(),
+                mesh.num_faces(),
+                fixed.num_faces(),
+                log.voxel_side,
+                log.extracted_vertices,
+                log.extracted_components,
+                if r.watertight { "yes" } else { "no" }
+            );
+            Ok(())
         }
         MeshCommand::Repair {
             input,
@@ -216,4 +254,44 @@ fn info(paths: &[PathBuf], json: bool) -> anyhow::Result<()> {
         }
     }
     Ok(())
+}
+
+/// The watertight copy of a database (every mesh through
+/// [`nonrigid_volume::make_watertight`]) in `out`, reused when its record matches the source's
+/// contents and the resolution; returns `out`. A mesh that fails is an error naming it.
+pub fn watertight_database(db: &Path, out: &Path, resolution: usize) -> anyhow::Result<PathBuf> {
+    use crate::perturb_cmd::{database_key, transform_database, PerturbRecord, RECORD};
+    let key = database_key(db, &format!("watertight|{resolution}"))?;
+    let cached = std::fs::read_to_string(out.join(RECORD))
+        .ok()
+        .and_then(|s| serde_json::from_str::<PerturbRecord>(&s).ok());
+    if cached.is_some_and(|r| r.key == key && r.failed.is_empty()) {
+        return Ok(out.to_path_buf());
+    }
+    if out.exists() {
+        std::fs::remove_dir_all(out).map_err(|e| anyhow::anyhow!("{}: {e}", out.display()))?;
+    }
+    let mut record = PerturbRecord {
+        kind: "watertight".into(),
+        level: resolution as f64,
+        hole_area: 0.0,
+        seed: 0,
+        source: db.to_path_buf(),
+        key,
+        written: 0,
+        failed: Vec::new(),
+    };
+    transform_database(db, out, &mut record, &|m, _| {
+        nonrigid_volume::make_watertight(m, resolution)
+            .map(|(w, _)| w)
+            .map_err(|e| e.to_string())
+    })?;
+    if !record.failed.is_empty() {
+        return Err(bad_input(format!(
+            "watertight: {} meshes failed: {}",
+            record.failed.len(),
+            record.failed.join("; ")
+        )));
+    }
+    Ok(out.to_path_buf())
 }

@@ -49,6 +49,13 @@ pub struct TrackArgs {
     /// `nonrigid-data/synth-reference`, generated with another seed).
     #[arg(long)]
     reference: Option<PathBuf>,
+    /// Make every mesh watertight first (`nonrigid mesh watertight`, cached in
+    /// OUT/watertight-db) and run the track on those.
+    #[arg(long)]
+    watertight: bool,
+    /// Voxels along the longest side for --watertight.
+    #[arg(long, default_value_t = nonrigid_volume::watertight::DEFAULT_RESOLUTION)]
+    watertight_resolution: usize,
 }
 
 /// Arguments of `nonrigid describe`.
@@ -142,8 +149,27 @@ pub fn run_runs(a: RunsArgs) -> anyhow::Result<()> {
 
 /// Runs `nonrigid track`.
 pub fn run_track(a: TrackArgs) -> anyhow::Result<()> {
+    let db = if a.watertight {
+        let src = match a.db {
+            Some(d) => d,
+            None => {
+                let d = PathBuf::from(nonrigid_track::DEFAULT_DB);
+                nonrigid_track::ensure_default_db(&d, &nonrigid_track::TrackProgress::new(a.quiet))
+                    .map_err(wrap)?;
+                d
+            }
+        };
+        let to = a.out.join("watertight-db");
+        Some(crate::mesh_cmd::watertight_database(
+            &src,
+            &to,
+            a.watertight_resolution,
+        )?)
+    } else {
+        a.db
+    };
     let opts = TrackOptions {
-        db: a.db,
+        db,
         runs: RunSelection::parse(&a.runs),
         out: a.out,
         jobs: a.jobs,

@@ -47,7 +47,7 @@ pub struct Pca {
 /// result is therefore accepted only when it is finite and `|m u - lambda u| <= 1e-8 |m|_F`
 /// for every pair (one extra matrix product); otherwise it is solved again, up to four
 /// times, then once more on one thread.
-fn sym_eigen(m: &Mat<f64>, what: &'static str) -> Result<(Vec<f64>, Mat<f64>)> {
+pub fn sym_eigen(m: &Mat<f64>, what: &'static str) -> Result<(Vec<f64>, Mat<f64>)> {
     let solve = || -> Result<(Vec<f64>, Mat<f64>)> {
         let e = m
             .self_adjoint_eigen(Side::Lower)

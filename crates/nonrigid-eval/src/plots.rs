@@ -61,29 +61,93 @@ type DrawResult = std::result::Result<(), Box<dyn std::error::Error>>;
 /// legend off the data however many runs there are.
 fn legend_panel<DB: DrawingBackend>(
     root: &DrawingArea<DB, Shift>,
-    runs: &[(String, Evaluation)],
+    names: &[&str],
 ) -> std::result::Result<DrawingArea<DB, Shift>, Box<dyn std::error::Error>>
 where
     DB::ErrorType: 'static,
 {
-    let longest = runs
-        .iter()
-        .map(|(n, _)| n.chars().count())
-        .max()
-        .unwrap_or(0) as u32;
+    let longest = names.iter().map(|n| n.chars().count()).max().unwrap_or(0) as u32;
     let width = (longest * 8 + 50).clamp(110, 320);
     let (w, _) = root.dim_in_pixel();
     let (chart, legend) = root.split_horizontally(w.saturating_sub(width));
     let style = TextStyle::from((FONT, 14).into_font());
-    for (i, (name, _)) in runs.iter().enumerate() {
+    for (i, name) in names.iter().enumerate() {
         let y = 60 + 22 * i as i32;
         legend.draw(&Rectangle::new(
             [(4, y - 6), (20, y + 6)],
             color(i).filled(),
         ))?;
-        legend.draw(&Text::new(name.clone(), (28, y - 8), style.clone()))?;
+        legend.draw(&Text::new(name.to_string(), (28, y - 8), style.clone()))?;
     }
     Ok(chart)
+}
+
+fn names_of(runs: &[(String, Evaluation)]) -> Vec<&str> {
+    runs.iter().map(|(n, _)| n.as_str()).collect()
+}
+
+/// A line chart: its title, axis names and one named polyline per series.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LineChart {
+    /// Title above the chart.
+    pub title: String,
+    /// Name of the x axis.
+    pub x_label: String,
+    /// Name of the y axis.
+    pub y_label: String,
+    /// `(name, points)` per series; points are drawn in the order given.
+    pub series: Vec<(String, Vec<(f64, f64)>)>,
+}
+
+fn draw_lines<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, c: &LineChart) -> DrawResult
+where
+    DB::ErrorType: 'static,
+{
+    root.fill(&WHITE)?;
+    let names: Vec<&str> = c.series.iter().map(|(n, _)| n.as_str()).collect();
+    let area = legend_panel(root, &names)?;
+    let xs = c.series.iter().flat_map(|(_, p)| p.iter().map(|q| q.0));
+    let (mut x0, mut x1) = xs.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), x| {
+        (a.min(x), b.max(x))
+    });
+    if !(x0.is_finite() && x1.is_finite()) {
+        (x0, x1) = (0.0, 1.0);
+    }
+    if x1 - x0 <= 0.0 {
+        (x0, x1) = (x0 - 0.5, x1 + 0.5);
+    }
+    let pad = 0.04 * (x1 - x0);
+    let mut chart = ChartBuilder::on(&area)
+        .caption(&c.title, (FONT, 24))
+        .margin(15)
+        .x_label_area_size(45)
+        .y_label_area_size(55)
+        .build_cartesian_2d((x0 - pad)..(x1 + pad), 0.0f64..1.05f64)?;
+    chart
+        .configure_mesh()
+        .x_desc(c.x_label.as_str())
+        .y_desc(c.y_label.as_str())
+        .light_line_style(RGBColor(235, 235, 235))
+        .label_style((FONT, 15))
+        .axis_desc_style((FONT, 17))
+        .draw()?;
+    for (i, (_, pts)) in c.series.iter().enumerate() {
+        let col = color(i);
+        chart.draw_series(LineSeries::new(pts.clone(), col.stroke_width(2)))?;
+        chart.draw_series(pts.iter().map(|&p| Circle::new(p, 4, col.filled())))?;
+    }
+    root.present()?;
+    Ok(())
+}
+
+/// A line chart (scores in [0, 1] against any x) as an SVG document.
+pub fn lines_svg(chart: &LineChart) -> Result<String> {
+    svg_with(|root| draw_lines(root, chart))
+}
+
+/// Writes a line chart as a PNG file.
+pub fn write_lines_png(path: &Path, chart: &LineChart) -> Result<()> {
+    png_with(path, |root| draw_lines(root, chart))
 }
 
 fn draw_pr<DB: DrawingBackend>(
@@ -95,7 +159,7 @@ where
     DB::ErrorType: 'static,
 {
     root.fill(&WHITE)?;
-    let area = legend_panel(root, runs)?;
+    let area = legend_panel(root, &names_of(runs))?;
     let title = match avg {
         Averaging::Micro => "Precision-recall (micro average)",
         Averaging::Macro => "Precision-recall (macro average)",
@@ -146,7 +210,7 @@ where
     DB::ErrorType: 'static,
 {
     root.fill(&WHITE)?;
-    let area = legend_panel(root, runs)?;
+    let area = legend_panel(root, &names_of(runs))?;
     let title = match avg {
         Averaging::Micro => "Retrieval measures (micro average)",
         Averaging::Macro => "Retrieval measures (macro average)",

@@ -251,14 +251,14 @@ fn legendre(count: usize, m: usize) -> Vec<Vec<f64>> {
     out
 }
 
+/// SPEM's result: the eigenvalues, the axes (one row of `m` per map) and the sign margins.
+pub type SpemAxes = (Vec<f64>, Vec<f64>, Vec<f64>);
+
 /// The SPEM axes of `y` (`rows x m`, row-major): the `maps` leading eigenvectors of `Y^T Y`
 /// with their eigenvalues and sign margins (module doc, step 4).
-pub fn spem_axes(
-    y: &[f32],
-    m: usize,
-    maps: usize,
-) -> Result<(Vec<f64>, Vec<f64>, Vec<f64>), MethodError> {
-    if m == 0 || maps == 0 || maps > m || y.len() % m != 0 {
+#[allow(clippy::needless_range_loop)] // `j` indexes the map, its Legendre reference and its column
+pub fn spem_axes(y: &[f32], m: usize, maps: usize) -> Result<SpemAxes, MethodError> {
+    if m == 0 || maps == 0 || maps > m || !y.len().is_multiple_of(m) {
         return Err(MethodError::Failed(format!(
             "SPEM of {} values in rows of {m} with {maps} maps",
             y.len()
@@ -281,11 +281,10 @@ pub fn spem_axes(
         m,
         |i, j| if i <= j { c[i * m + j] } else { c[j * m + i] },
     );
-    let eig = cm
-        .self_adjoint_eigen(faer::Side::Lower)
-        .map_err(|e| MethodError::Failed(format!("SPEM eigendecomposition: {e:?}")))?;
-    let s = eig.S().column_vector();
-    let u = eig.U();
+    // Checked by its residuals (faer's dense solver can return a wrong decomposition under
+    // concurrent load; see `nonrigid_encode::pca::sym_eigen`).
+    let (s, u) = nonrigid_encode::pca::sym_eigen(&cm, "SPEM")
+        .map_err(|e| MethodError::Failed(format!("SPEM eigendecomposition: {e}")))?;
     let legendre = legendre(maps, m);
     let mut values = Vec::with_capacity(maps);
     let mut axes = Vec::with_capacity(maps * m);

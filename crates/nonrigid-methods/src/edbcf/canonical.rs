@@ -330,6 +330,9 @@ fn stress(terms: &[Term], x: &[[f64; 3]]) -> f64 {
         .sum()
 }
 
+/// SMACOF's result: the embedding, the stress after each iteration, whether it converged.
+type Smacof = (Vec<[f64; 3]>, Vec<f64>, bool);
+
 /// Minimises the weighted stress of `terms` by SMACOF from `x0`: the positions and the stress
 /// trace (initial stress first), and whether the tolerance was met.
 fn smacof(
@@ -338,7 +341,7 @@ fn smacof(
     x0: Vec<[f64; 3]>,
     max_iterations: usize,
     tolerance: f64,
-) -> Result<(Vec<[f64; 3]>, Vec<f64>, bool), String> {
+) -> Result<Smacof, String> {
     let mut trip = Vec::with_capacity(4 * terms.len() + n);
     let mut diag = vec![0.0; n];
     for t in terms {

@@ -222,8 +222,11 @@ impl Edbcf {
     }
 }
 
+/// One view of a decoded descriptor: its total count and sparse `(bin, count)` entries.
+type DecodedView = (u32, Vec<(u32, u32)>);
+
 /// A decoded descriptor: per view, total count and sparse `(bin, count)` entries.
-fn decode(d: &[f32]) -> Option<Vec<(u32, Vec<(u32, u32)>)>> {
+fn decode(d: &[f32]) -> Option<Vec<DecodedView>> {
     let views = *d.first()? as usize;
     let mut at = 2;
     let mut out = Vec::with_capacity(views);
