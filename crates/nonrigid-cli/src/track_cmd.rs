@@ -83,6 +83,10 @@ pub struct DescribeArgs {
     /// No progress bars.
     #[arg(long)]
     quiet: bool,
+    /// Also print per-mesh diagnostics: for EDBCF_AV / EDBCF_NW, the canonical form's SMACOF
+    /// stress after each iteration and whether it converged.
+    #[arg(long)]
+    verbose: bool,
 }
 
 /// Arguments of `nonrigid matrix`.
@@ -216,6 +220,26 @@ pub fn run_describe(a: DescribeArgs) -> anyhow::Result<()> {
         }
         nonrigid_mesh::cache::write_atomic(&path, &bytes)
             .map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
+        if a.verbose && a.run.starts_with("EDBCF_") {
+            let m = nonrigid_mesh::io::read_mesh(mesh).map_err(|e| anyhow::anyhow!("{e}"))?;
+            let ctx = nonrigid_methods::family::Context {
+                cache: &cache,
+                seed: a.seed,
+                progress: &nonrigid_methods::family::NoProgress,
+                reference: None,
+            };
+            let (stress, converged) =
+                nonrigid_methods::edbcf::stress_trace(&m, &m.content_hash(), &a.run, &ctx)
+                    .map_err(|e| anyhow::anyhow!("{}: {e}", mesh.display()))?;
+            let trace: Vec<String> = stress.iter().map(|s| format!("{s:.6e}")).collect();
+            println!(
+                "{}: SMACOF stress {} ({} iterations, {})",
+                mesh.display(),
+                trace.join(" "),
+                stress.len().saturating_sub(1),
+                if converged { "converged" } else { "not converged" }
+            );
+        }
         if !a.quiet {
             eprintln!(
                 "{} -> {} ({} values)",

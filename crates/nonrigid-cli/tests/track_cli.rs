@@ -105,6 +105,32 @@ fn track_matrix_and_describe() {
     let bytes = std::fs::read(desc.join("T0.npy")).unwrap();
     assert!(bytes.starts_with(b"\x93NUMPY"));
     assert!(desc.join("T4.npy").is_file());
+
+    // `describe --verbose` prints EDBCF's SMACOF stress trace, which never increases.
+    let o = nonrigid()
+        .args(["describe", "--run", "EDBCF_NW", "--quiet", "--verbose", "--out"])
+        .arg(&desc)
+        .arg(db.path().join("T0.off"))
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let text = String::from_utf8_lossy(&o.stdout);
+    let line = text
+        .lines()
+        .find(|l| l.contains("SMACOF stress"))
+        .unwrap_or_else(|| panic!("no stress trace in {text}"));
+    let trace: Vec<f64> = line
+        .split("SMACOF stress ")
+        .nth(1)
+        .unwrap()
+        .split(" (")
+        .next()
+        .unwrap()
+        .split_whitespace()
+        .map(|v| v.parse().unwrap())
+        .collect();
+    assert!(trace.len() >= 2, "{line}");
+    assert!(trace.windows(2).all(|w| w[1] <= w[0] * (1.0 + 1e-9)), "{line}");
 }
 
 #[test]
