@@ -237,7 +237,11 @@ pub fn run_describe(a: DescribeArgs) -> anyhow::Result<()> {
                 mesh.display(),
                 trace.join(" "),
                 stress.len().saturating_sub(1),
-                if converged { "converged" } else { "not converged" }
+                if converged {
+                    "converged"
+                } else {
+                    "not converged"
+                }
             );
         }
         if !a.quiet {
