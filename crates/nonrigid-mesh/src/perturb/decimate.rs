@@ -9,7 +9,7 @@
 //! endpoint changed since it was pushed), each to the point minimising `v^T (Q_u + Q_v) v`
 //! (the 3 x 3 solve of section 4; the cheapest of the two ends and the midpoint when that
 //! system is singular). A collapse is made only when the link condition holds and no face
-//! flips ([`super::edit`]), so a closed 2-manifold stays closed and manifold. Ties in the cost
+//! flips (the shared `edit` module), so a closed 2-manifold stays closed and manifold. Ties in the cost
 //! are broken by the vertex indices, and nothing is random: the output depends on the input
 //! alone.
 

@@ -10,7 +10,7 @@
 //! (5) every vertex is projected back to the closest point of the input surface
 //! ([`crate::distance::ClosestPointTree`]). The thresholds are the paper's: they make split and
 //! collapse converge to edges of length about `L`. Splits, collapses and flips keep a closed
-//! 2-manifold closed and manifold ([`super::edit`]); boundary vertices are never smoothed, so a
+//! 2-manifold closed and manifold (the shared `edit` module); boundary vertices are never smoothed, so a
 //! rim stays on the input's rim. Deterministic: edges are visited in sorted order.
 
 use super::edit::EditMesh;
