@@ -108,7 +108,14 @@ fn track_matrix_and_describe() {
 
     // `describe --verbose` prints EDBCF's SMACOF stress trace, which never increases.
     let o = nonrigid()
-        .args(["describe", "--run", "EDBCF_NW", "--quiet", "--verbose", "--out"])
+        .args([
+            "describe",
+            "--run",
+            "EDBCF_NW",
+            "--quiet",
+            "--verbose",
+            "--out",
+        ])
         .arg(&desc)
         .arg(db.path().join("T0.off"))
         .output()
@@ -130,7 +137,10 @@ fn track_matrix_and_describe() {
         .map(|v| v.parse().unwrap())
         .collect();
     assert!(trace.len() >= 2, "{line}");
-    assert!(trace.windows(2).all(|w| w[1] <= w[0] * (1.0 + 1e-9)), "{line}");
+    assert!(
+        trace.windows(2).all(|w| w[1] <= w[0] * (1.0 + 1e-9)),
+        "{line}"
+    );
 }
 
 #[test]
