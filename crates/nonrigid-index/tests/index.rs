@@ -10,6 +10,7 @@ use nonrigid_mesh::primitives::{cylinder, icosphere, torus};
 use nonrigid_mesh::TriMesh;
 use nonrigid_methods::baselines::{ShapeDna, D2};
 use nonrigid_methods::family::NoProgress;
+use nonrigid_methods::sph::{Sph, SphParams};
 use nonrigid_methods::sv_lsf::{SvLsf, SvLsfParams};
 use nonrigid_methods::{Family, ShapeSet};
 use std::path::{Path, PathBuf};
@@ -355,12 +356,16 @@ fn registry_families() -> Vec<Box<dyn Family>> {
     nonrigid_methods::registry::families()
         .into_iter()
         .map(|f| -> Box<dyn Family> {
-            if f.id() == "sv_lsf" {
-                Box::new(SvLsf {
+            // SV-LSF and SPH with small codebooks and lattices: their full settings fit
+            // dictionaries of 1,024 atoms on 100,000 curves, minutes for six meshes.
+            match f.id() {
+                "sv_lsf" => Box::new(SvLsf {
                     params: SvLsfParams::small(),
-                })
-            } else {
-                f
+                }),
+                "sph" => Box::new(Sph {
+                    params: SphParams::small(),
+                }),
+                _ => f,
             }
         })
         .collect()

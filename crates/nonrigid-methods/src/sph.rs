@@ -159,6 +159,26 @@ impl Default for SphParams {
 }
 
 impl SphParams {
+    /// Small lattices and codebooks (4,000 cells, 12 radii, 4 / 8 centres, 8 / 16 atoms), for tests
+    /// whose properties do not depend on the size.
+    pub fn small() -> SphParams {
+        SphParams {
+            interior_cells: 4000,
+            rho_count: 12,
+            rho_min: 0.7,
+            rho_max: 16.0,
+            vlad_k: [4, 8],
+            vlad_samples: 3000,
+            kmeans_iterations: 30,
+            atoms: [8, 16],
+            dict_samples: 1500,
+            dict_iterations: 20,
+            dict_batch: 64,
+            coded_cells: 300,
+            ..SphParams::default()
+        }
+    }
+
     /// The screening radii, in voxels, ascending.
     pub fn rhos(&self) -> Vec<f64> {
         log_spaced(self.rho_min, self.rho_max, self.rho_count)
@@ -809,25 +829,6 @@ mod tests {
     use nonrigid_mesh::primitives::{icosphere, torus};
     use nonrigid_mesh::trimesh::{cross, dot};
 
-    /// Small lattices and codebooks: the properties tested do not depend on the size.
-    fn small() -> SphParams {
-        SphParams {
-            interior_cells: 4000,
-            rho_count: 12,
-            rho_min: 0.7,
-            rho_max: 16.0,
-            vlad_k: [4, 8],
-            vlad_samples: 3000,
-            kmeans_iterations: 30,
-            atoms: [8, 16],
-            dict_samples: 1500,
-            dict_iterations: 20,
-            dict_batch: 64,
-            coded_cells: 300,
-            ..SphParams::default()
-        }
-    }
-
     /// A generic rotation (axis (2, -3, 6)/7), then a shift.
     fn moved(mesh: &TriMesh, angle: f64, shift: [f64; 3]) -> TriMesh {
         let axis = [2.0 / 7.0, -3.0 / 7.0, 6.0 / 7.0];
@@ -863,7 +864,7 @@ mod tests {
 
     #[test]
     fn spem_axes_are_orthonormal_eigenvectors_with_fixed_signs() {
-        let p = small();
+        let p = SphParams::small();
         let f = sph_field(&stretched_torus(), &p, 3).unwrap();
         let m = p.rho_count;
         assert_eq!(f.axes.len(), 6 * m);
@@ -889,7 +890,7 @@ mod tests {
 
     #[test]
     fn spem_signs_survive_a_rigid_motion() {
-        let p = small();
+        let p = SphParams::small();
         let base = stretched_torus();
         let f0 = sph_field(&base, &p, 3).unwrap();
         let f1 = sph_field(&moved(&base, 0.9, [3.0, -1.0, 2.0]), &p, 3).unwrap();
@@ -944,7 +945,9 @@ mod tests {
             progress: &misses,
             reference: None,
         };
-        let family = Sph { params: small() };
+        let family = Sph {
+            params: SphParams::small(),
+        };
         let shapes = ShapeSet::new(vec![
             icosphere(2),
             torus(1.0, 0.4, 32, 16),
@@ -999,7 +1002,7 @@ mod tests {
 
     #[test]
     fn bad_input_is_an_error() {
-        let p = small();
+        let p = SphParams::small();
         let sheet = nonrigid_mesh::primitives::grid(4, 4, 1.0, 1.0);
         let e = sph_field(&sheet, &p, 0).unwrap_err();
         assert!(e.to_string().contains("no volume"), "{e}");
@@ -1012,13 +1015,15 @@ mod tests {
         assert!(sph_field(&TriMesh::default(), &p, 0).is_err());
         let bad = SphParams {
             spem_maps: 20,
-            ..small()
+            ..SphParams::small()
         };
         assert!(sph_field(&icosphere(2), &bad, 0).is_err());
         let dir = tempfile::tempdir().unwrap();
         let cache = nonrigid_mesh::cache::DiskCache::new(dir.path());
         let ctx = Context::plain(&cache, 0);
-        let family = Sph { params: small() };
+        let family = Sph {
+            params: SphParams::small(),
+        };
         assert!(family.fit(&ShapeSet::default(), &RUNS, &ctx).is_err());
         assert!(family
             .fit(&ShapeSet::new(vec![icosphere(2)]), &["HAPT_run1"], &ctx)
