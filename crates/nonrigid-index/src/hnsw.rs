@@ -494,19 +494,21 @@ impl Hnsw {
             cur = self.greedy(&q, rows, cur, l);
             l -= 1;
         }
+        // The other batch nodes that live on `layer`, at their distances to `i`.
+        let mates = |layer: u8| {
+            batch
+                .iter()
+                .filter(move |&&b| b != i && self.levels[b as usize] >= layer)
+                .map(|&b| Near {
+                    d: self.dist(&q, rows, b),
+                    id: b,
+                })
+        };
         let mut entry = vec![cur];
         for layer in (0..=level.min(top)).rev() {
             let found = self.beam(&q, rows, &entry, layer, ef, vis);
             let mut cands = found.clone();
-            cands.extend(
-                batch
-                    .iter()
-                    .filter(|&&b| b != i && self.levels[b as usize] >= layer)
-                    .map(|&b| Near {
-                        d: self.dist(&q, rows, b),
-                        id: b,
-                    }),
-            );
+            cands.extend(mates(layer));
             cands.sort_unstable();
             let max = if layer == 0 { 2 * m } else { m };
             out[layer as usize] = self.select(rows, &cands, max);
@@ -514,14 +516,7 @@ impl Hnsw {
         }
         // Layers above the graph's top: only batch mates can be linked there.
         for layer in top.saturating_add(1)..=level {
-            let mut cands: Vec<Near> = batch
-                .iter()
-                .filter(|&&b| b != i && self.levels[b as usize] >= layer)
-                .map(|&b| Near {
-                    d: self.dist(&q, rows, b),
-                    id: b,
-                })
-                .collect();
+            let mut cands: Vec<Near> = mates(layer).collect();
             cands.sort_unstable();
             out[layer as usize] = self.select(rows, &cands, m);
         }

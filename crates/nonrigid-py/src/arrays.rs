@@ -72,8 +72,9 @@ pub fn float_matrix<'py>(
     Ok(as_dtype(arr, "float64")?.extract()?)
 }
 
-/// A 1-D float64 vector from `obj` (copied).
-pub fn float_vector(obj: &Bound<'_, PyAny>, what: &str) -> PyResult<Vec<f64>> {
+/// `obj` as a 1-D numpy array of a real dtype (not yet converted), or a `ValueError` naming
+/// `what`.
+fn real_vector<'py>(obj: &Bound<'py, PyAny>, what: &str) -> PyResult<Bound<'py, PyAny>> {
     let (arr, kind) = asarray(obj)?;
     if !matches!(kind, 'f' | 'i' | 'u') {
         return Err(PyValueError::new_err(format!(
@@ -88,28 +89,19 @@ pub fn float_vector(obj: &Bound<'_, PyAny>, what: &str) -> PyResult<Vec<f64>> {
             shape_of(&arr)
         )));
     }
-    let arr = as_dtype(arr, "float64")?;
+    Ok(arr)
+}
+
+/// A 1-D float64 vector from `obj` (copied).
+pub fn float_vector(obj: &Bound<'_, PyAny>, what: &str) -> PyResult<Vec<f64>> {
+    let arr = as_dtype(real_vector(obj, what)?, "float64")?;
     let v = arr.cast::<numpy::PyArray1<f64>>()?.readonly();
     Ok(v.as_array().iter().copied().collect())
 }
 
 /// A 1-D float32 vector from `obj` (copied; float64 input is rounded).
 pub fn f32_vector(obj: &Bound<'_, PyAny>, what: &str) -> PyResult<Vec<f32>> {
-    let (arr, kind) = asarray(obj)?;
-    if !matches!(kind, 'f' | 'i' | 'u') {
-        return Err(PyValueError::new_err(format!(
-            "{what} must be a real numeric array, got dtype {}",
-            arr.getattr("dtype")?.str()?
-        )));
-    }
-    let ndim: usize = arr.getattr("ndim")?.extract()?;
-    if ndim != 1 {
-        return Err(PyValueError::new_err(format!(
-            "{what} must be a 1-D array, got shape {}",
-            shape_of(&arr)
-        )));
-    }
-    let arr = as_dtype(arr, "float32")?;
+    let arr = as_dtype(real_vector(obj, what)?, "float32")?;
     let v = arr.cast::<numpy::PyArray1<f32>>()?.readonly();
     Ok(v.as_array().iter().copied().collect())
 }
