@@ -3,7 +3,17 @@
 
 use crate::error::bad_input;
 use crate::track_cmd::operator_parser;
+use nonrigid_index::search::AnnKind;
 use nonrigid_index::{AnnChoice, Index, IndexError, Source};
+
+/// The approximate structure of `index build --ann-kind`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum AnnKindArg {
+    /// The 4-bit quantised scan.
+    Scan,
+    /// The navigable small-world graph.
+    Hnsw,
+}
 use nonrigid_track::{IndexBuildOptions, OperatorChoice, RunSelection, TrackError};
 use std::path::PathBuf;
 
@@ -65,13 +75,17 @@ pub struct BuildArgs {
     /// Do not copy the mesh files into the index (no refit, no 3-D view in the service).
     #[arg(long)]
     no_meshes: bool,
-    /// Approximate search graphs for L1 / L2 / cosine runs: always (default: from 500,000
+    /// Approximate search structures for L1 / L2 / cosine runs: always (default: from 500,000
     /// shapes on).
     #[arg(long, conflicts_with = "no_ann")]
     ann: bool,
-    /// No approximate search graph, whatever the size.
+    /// No approximate search structure, whatever the size.
     #[arg(long)]
     no_ann: bool,
+    /// Which approximate structure: `scan` (4-bit quantised scan, recall independent of the
+    /// data) or `hnsw` (navigable graph, sublinear on structured data, slow to build).
+    #[arg(long, value_enum, default_value_t = AnnKindArg::Scan)]
+    ann_kind: AnnKindArg,
     /// A track report (report.html) of the same database, linked from the index.
     #[arg(long)]
     track_report: Option<String>,
@@ -115,7 +129,8 @@ pub struct MergeArgs {
     /// The merged index folder.
     #[arg(long)]
     out: PathBuf,
-    /// Approximate search graphs always (default: from 500,000 shapes on).
+    /// Approximate search structures (4-bit quantised scans) always (default: from 500,000
+    /// shapes on).
     #[arg(long)]
     ann: bool,
 }
@@ -137,7 +152,8 @@ pub struct QueryArgs {
     /// JSON instead of a text table.
     #[arg(long)]
     json: bool,
-    /// Search through the approximate graph when the index has one for the run.
+    /// Search through the approximate structure (scan or graph) when the index has one for the
+    /// run.
     #[arg(long)]
     ann: bool,
 }
@@ -195,6 +211,10 @@ pub fn run(cmd: IndexCommand) -> anyhow::Result<()> {
                     AnnChoice::Never
                 } else {
                     AnnChoice::Auto
+                },
+                ann_kind: match a.ann_kind {
+                    AnnKindArg::Scan => AnnKind::Scan,
+                    AnnKindArg::Hnsw => AnnKind::Hnsw,
                 },
                 track_report: a.track_report,
             };

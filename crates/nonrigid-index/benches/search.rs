@@ -11,12 +11,16 @@
 //! - `NONRIGID_BENCH_M`, `NONRIGID_BENCH_EFC`: the graph's links per node and build beam width;
 //! - `NONRIGID_BENCH_GRAPH`: a file to keep the graph in (read when it exists, else built and
 //!   written), so that query times can be measured again without the build;
-//! - `NONRIGID_BENCH_SKIP_ANN`: skip the graph.
+//! - `NONRIGID_BENCH_SKIP_ANN`: skip both approximate structures;
+//! - `NONRIGID_BENCH_SKIP_GRAPH`: skip the graph only (its build over a million uniform rows
+//!   takes over an hour on two cores).
 //!
-//! It prints recall@10 and time per query (one thread) for several beam widths.
+//! It prints recall@10 and time per query (all threads) of the 4-bit quantised scan for several
+//! rescoring depths and of the graph for several beam widths.
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use nonrigid_encode::Distance;
+use nonrigid_index::fastscan::ScanParams;
 use nonrigid_index::search::{exact_top_k, prefiltered_top_k, recall, Ann, AnnParams};
 use nonrigid_index::store::Descriptors;
 use rand::{Rng, SeedableRng};
@@ -113,6 +117,60 @@ fn bench(c: &mut Criterion) {
     if std::env::var("NONRIGID_BENCH_SKIP_ANN").is_ok() {
         return;
     }
+    let exact: Vec<_> = (0..queries.len())
+        .map(|i| exact_top_k(&big, queries.row(i), &l2, 10))
+        .collect();
+    let load = || {
+        std::fs::read_to_string("/proc/loadavg")
+            .unwrap_or_default()
+            .trim()
+            .to_string()
+    };
+    let sweep = |ann: &mut Ann, label: &str, efforts: &[usize]| {
+        for &effort in efforts {
+            ann.set_effort(effort);
+            let t = Instant::now();
+            let found: Vec<_> = (0..queries.len())
+                .map(|i| ann.search(&big, queries.row(i), 10))
+                .collect();
+            let per_query = t.elapsed().as_secs_f64() * 1e3 / queries.len() as f64;
+            let total: f64 = exact.iter().zip(&found).map(|(e, a)| recall(e, a)).sum();
+            eprintln!(
+                "{label} {effort:>4}: recall@10 {:.4} over {} queries, {per_query:.3} ms per query, load {}",
+                total / queries.len() as f64,
+                queries.len(),
+                load()
+            );
+        }
+    };
+    let q0 = queries.row(0).to_vec();
+    for bits in [4u8, 2] {
+        let t0 = Instant::now();
+        let p = ScanParams { bits, rerank: 256 };
+        let mut scan = Ann::build_scan(&big, Distance::L2, p).expect("L2 has a scan");
+        eprintln!(
+            "{bits}-bit scan of {n} x 50-D built in {:.2} s on {} threads, load {}",
+            t0.elapsed().as_secs_f64(),
+            rayon::current_num_threads(),
+            load()
+        );
+        sweep(
+            &mut scan,
+            &format!("{bits}-bit scan, rerank"),
+            &[32, 64, 128, 256, 512, 1024, 2048],
+        );
+        let chosen = if bits == 4 { 64 } else { 256 };
+        scan.set_effort(chosen);
+        c.bench_function(
+            &format!(
+                "approximate top 10 of {n} x 50-D {label} (L2), {bits}-bit scan, rerank {chosen}"
+            ),
+            |b| b.iter(|| scan.search(&big, &q0, 10)),
+        );
+    }
+    if std::env::var("NONRIGID_BENCH_SKIP_GRAPH").is_ok() {
+        return;
+    }
     let params = AnnParams {
         m: env_usize("NONRIGID_BENCH_M", AnnParams::default().m),
         ef_construction: env_usize("NONRIGID_BENCH_EFC", AnnParams::default().ef_construction),
@@ -124,7 +182,7 @@ fn bench(c: &mut Criterion) {
         .as_ref()
         .and_then(|p| std::fs::read(p).ok())
         .and_then(|b| Ann::from_bytes(&b).ok())
-        .filter(|a| a.params == params && a.check(&big).is_ok());
+        .filter(|a| a.graph_params() == Some(params) && a.check(&big).is_ok());
     let mut ann = match from_file {
         Some(a) => {
             eprintln!("graph read from {}", cached.as_deref().unwrap_or(""));
@@ -139,7 +197,7 @@ fn bench(c: &mut Criterion) {
                 params.ef_construction,
                 t0.elapsed().as_secs_f64(),
                 rayon::current_num_threads(),
-                std::fs::read_to_string("/proc/loadavg").unwrap_or_default().trim()
+                load()
             );
             if let Some(p) = &cached {
                 if let Ok(bytes) = a.to_bytes() {
@@ -149,31 +207,14 @@ fn bench(c: &mut Criterion) {
             a
         }
     };
-    let exact: Vec<_> = (0..queries.len())
-        .map(|i| exact_top_k(&big, queries.row(i), &l2, 10))
-        .collect();
-    let chosen = ann.params.ef_search;
-    for ef in [16, 32, 64, 96, 128, 192, 256, 384, 512] {
-        ann.params.ef_search = ef;
-        let t = Instant::now();
-        let found: Vec<_> = (0..queries.len())
-            .map(|i| ann.search(&big, queries.row(i), 10))
-            .collect();
-        let per_query = t.elapsed().as_secs_f64() * 1e3 / queries.len() as f64;
-        let total: f64 = exact.iter().zip(&found).map(|(e, a)| recall(e, a)).sum();
-        eprintln!(
-            "ef {ef:>3}: recall@10 {:.4} over {} queries, {per_query:.3} ms per query, load {}",
-            total / queries.len() as f64,
-            queries.len(),
-            std::fs::read_to_string("/proc/loadavg")
-                .unwrap_or_default()
-                .trim()
-        );
-    }
-    ann.params.ef_search = chosen;
-    let q0 = queries.row(0).to_vec();
+    sweep(
+        &mut ann,
+        "graph ef",
+        &[16, 32, 64, 96, 128, 192, 256, 384, 512],
+    );
+    ann.set_effort(params.ef_search);
     c.bench_function(
-        &format!("approximate top 10 of {n} x 50-D {label} (L2)"),
+        &format!("approximate top 10 of {n} x 50-D {label} (L2), graph"),
         |b| b.iter(|| ann.search(&big, &q0, 10)),
     );
 }

@@ -21,6 +21,7 @@
 //! assert_eq!(hits[1].shape, 0);
 //! ```
 
+pub mod fastscan;
 pub mod hnsw;
 pub mod manifest;
 pub mod search;
@@ -30,13 +31,13 @@ use manifest::{FamilyEntry, Manifest, RunEntry, ShapeEntry, Shard, FORMAT, FORMA
 use nonrigid_mesh::{cache::DiskCache, TriMesh};
 use nonrigid_methods::family::{one_shape_per_thread, NoProgress, OperatorChoice};
 use nonrigid_methods::{Context, Description, Family, MethodError, Model, Progress, ShapeSet};
-use search::{Ann, AnnParams, Hit};
+use search::{Ann, AnnKind, AnnParams, Hit};
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
 use store::Descriptors;
 
-/// Collections at least this large get an approximate search graph by default: below it the
-/// exact scan is about as fast as the graph and needs no build (measured in
+/// Collections at least this large get an approximate search structure by default: below it
+/// the exact scan takes a few milliseconds and needs nothing built (measured in
 /// `docs/benchmarks.md`).
 pub const ANN_AUTO_SHAPES: usize = 500_000;
 
@@ -155,8 +156,10 @@ pub struct WriteOptions {
     pub track_report: Option<String>,
     /// Copy each mesh file into the index (needed by `refit` and the 3-D view).
     pub keep_meshes: bool,
-    /// Approximate search graphs.
+    /// When to build approximate search structures.
     pub ann: AnnChoice,
+    /// Which structure: the quantised scan (default) or the graph.
+    pub ann_kind: AnnKind,
 }
 
 /// One family fitted and its shapes described: what [`write()`] stores.
@@ -340,7 +343,15 @@ pub fn write(
             };
             if let Some(d) = distance.filter(|d| Ann::supports(*d) && shard.is_none()) {
                 if opts.ann.wanted(total) && desc.dim().is_some() {
-                    entry.ann = Some(write_ann(dir, &stem, &gen, &desc, d, opts.seed)?);
+                    entry.ann = Some(write_ann(
+                        dir,
+                        &stem,
+                        &gen,
+                        &desc,
+                        d,
+                        opts.seed,
+                        opts.ann_kind,
+                    )?);
                 }
             }
             manifest.runs.push(entry);
@@ -366,14 +377,15 @@ fn write_ann(
     desc: &Descriptors,
     d: nonrigid_encode::Distance,
     seed: u64,
+    kind: AnnKind,
 ) -> Result<String, IndexError> {
     let params = AnnParams {
         seed,
         ..AnnParams::default()
     };
-    let ann = Ann::build(desc, d, params)
+    let ann = Ann::build_kind(desc, d, kind, params)
         .ok_or_else(|| IndexError::Invalid(format!("no approximate search for {d:?} runs")))?;
-    let rel = format!("ann/{stem}{gen}.hnsw");
+    let rel = format!("ann/{stem}{gen}.{}", kind.extension());
     write_file(dir, &rel, &ann.to_bytes().map_err(IndexError::Format)?)?;
     Ok(rel)
 }
@@ -843,11 +855,26 @@ impl Index {
             r.dim = rows.dim();
             r.offsets = rows.dim().is_none().then_some(off_rel);
             if r.ann.is_some() || (AnnChoice::Auto.wanted(total) && r.distance.is_some()) {
+                // Keep the kind the index has; the default kind for a new structure.
+                let kind = r
+                    .ann
+                    .as_deref()
+                    .and_then(|p| Path::new(p).extension())
+                    .and_then(|e| AnnKind::from_extension(&e.to_string_lossy()))
+                    .unwrap_or_default();
                 r.ann = match r
                     .distance
                     .filter(|d| Ann::supports(*d) && rows.dim().is_some())
                 {
-                    Some(d) => Some(write_ann(&self.dir, &stem, &gen, &rows, d, manifest.seed)?),
+                    Some(d) => Some(write_ann(
+                        &self.dir,
+                        &stem,
+                        &gen,
+                        &rows,
+                        d,
+                        manifest.seed,
+                        kind,
+                    )?),
                     None => None,
                 };
             }
@@ -921,6 +948,16 @@ impl Index {
             } else {
                 AnnChoice::Auto
             },
+            ann_kind: self
+                .manifest
+                .runs
+                .iter()
+                .filter_map(|r| r.ann.as_deref())
+                .find_map(|p| {
+                    let ext = Path::new(p).extension()?.to_string_lossy().into_owned();
+                    AnnKind::from_extension(&ext)
+                })
+                .unwrap_or_default(),
         };
         let written = Written {
             sources: &sources,
@@ -1084,7 +1121,15 @@ pub fn merge(shards: &[PathBuf], out: &Path, ann: AnnChoice) -> Result<Manifest,
         r.ann = None;
         if let Some(d) = r.distance.filter(|d| Ann::supports(*d)) {
             if ann.wanted(total) && desc.dim().is_some() {
-                r.ann = Some(write_ann(out, &stem, &gen, &desc, d, merged.seed)?);
+                r.ann = Some(write_ann(
+                    out,
+                    &stem,
+                    &gen,
+                    &desc,
+                    d,
+                    merged.seed,
+                    AnnKind::default(),
+                )?);
             }
         }
     }

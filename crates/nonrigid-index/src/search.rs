@@ -4,11 +4,13 @@
 //! parallel blocks, keeping each block's best `k` in a bounded heap; it works for every run,
 //! whatever its dissimilarity. Ties are broken by shape id, so results are deterministic.
 //!
-//! **Approximate** ([`Ann`]) is a hierarchical navigable small world graph ([`crate::hnsw`]) for
-//! runs compared by L1, L2 or cosine, built in parallel yet deterministically with the index's
-//! seed, so the same descriptors and seed give the same graph bytes; the returned
-//! dissimilarities are the run's own, recomputed for the found rows.
+//! **Approximate** ([`Ann`]), for runs compared by L1, L2 or cosine, is either a 4-bit quantised
+//! scan ([`crate::fastscan`], the default: its recall does not depend on the data's structure)
+//! or a hierarchical navigable small world graph ([`crate::hnsw`], built in parallel yet
+//! deterministically with the index's seed); both give the same bytes for the same descriptors
+//! and seed, and the returned dissimilarities are the run's own, recomputed for the rows found.
 
+use crate::fastscan::{QuantizedScan, ScanParams};
 use crate::hnsw::{Hnsw, HnswParams, Metric, Rows};
 use crate::store::Descriptors;
 use nonrigid_encode::Distance;
@@ -224,22 +226,64 @@ impl Default for AnnParams {
     }
 }
 
-/// An approximate nearest-neighbour graph over one run's descriptors (the graph holds links
-/// only; the descriptors are passed to [`Ann::search`]).
+/// Which approximate structure an index keeps for a run.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+pub enum AnnKind {
+    /// The 4-bit quantised scan ([`crate::fastscan`]): builds in one pass, recall independent
+    /// of the data's structure, cost linear in the rows (about 1 ms per million 50-D rows).
+    #[default]
+    Scan,
+    /// The navigable small-world graph ([`crate::hnsw`]): sublinear search on structured data,
+    /// slow to build, low recall on data without low-dimensional structure.
+    Hnsw,
+}
+
+impl AnnKind {
+    /// The file extension of this kind's files in the index's `ann/` folder.
+    pub fn extension(self) -> &'static str {
+        match self {
+            AnnKind::Scan => "q4",
+            AnnKind::Hnsw => "hnsw",
+        }
+    }
+
+    /// The kind whose files carry extension `ext`.
+    pub fn from_extension(ext: &str) -> Option<AnnKind> {
+        [AnnKind::Scan, AnnKind::Hnsw]
+            .into_iter()
+            .find(|k| k.extension() == ext)
+    }
+}
+
+/// The graph variant of [`Ann`] (its bincode layout is the graph file's body).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct Ann {
-    /// The metric the run is compared by.
-    pub distance: Distance,
-    /// The parameters it was built with.
-    pub params: AnnParams,
+struct GraphAnn {
+    distance: Distance,
+    params: AnnParams,
     graph: Hnsw,
+}
+
+#[derive(Debug, Clone, PartialEq)]
+enum AnnStructure {
+    Graph(GraphAnn),
+    Scan(QuantizedScan),
+}
+
+/// An approximate nearest-neighbour structure over one run's descriptors: a graph (links only)
+/// or a quantised scan (codes only); the descriptors are passed to [`Ann::search`], which
+/// returns the run's own dissimilarities for the rows found.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Ann {
+    inner: AnnStructure,
 }
 
 /// Format tag at the start of a graph file.
 const ANN_MAGIC: &[u8; 8] = b"NRHNSW01";
+/// Format tag at the start of a quantised-scan file.
+const SCAN_MAGIC: &[u8; 8] = b"NRQSCN01";
 
 impl Ann {
-    /// Whether runs compared by `d` can have a graph.
+    /// Whether runs compared by `d` can have an approximate structure.
     pub fn supports(d: Distance) -> bool {
         matches!(d, Distance::L1 | Distance::L2 | Distance::Cosine)
     }
@@ -262,6 +306,39 @@ impl Ann {
         })
     }
 
+    /// `rows` as one array of rows of length `dim`, when their values fill exactly that many,
+    /// without [`Descriptors::dim`]'s pass over every row start (a structure is checked against
+    /// its rows once, by [`Ann::check`], when an index reads it; searches then stay O(1) here).
+    fn rows_of(rows: &Descriptors, dim: usize) -> Option<Rows<'_>> {
+        let (start, end) = (*rows.offsets.first()?, *rows.offsets.last()?);
+        let data = rows.data.get(start..end)?;
+        (dim > 0 && data.len() == dim * rows.len()).then_some(Rows { data, dim })
+    }
+
+    /// Builds the structure of `kind` over `rows` (ids are row numbers); `None` for an
+    /// unsupported metric or rows of different lengths. `params` sets the graph.
+    pub fn build_kind(
+        rows: &Descriptors,
+        distance: Distance,
+        kind: AnnKind,
+        params: AnnParams,
+    ) -> Option<Ann> {
+        match kind {
+            AnnKind::Hnsw => Ann::build(rows, distance, params),
+            AnnKind::Scan => Ann::build_scan(rows, distance, ScanParams::default()),
+        }
+    }
+
+    /// Builds the quantised scan of `rows` with `params`; `None` for an unsupported metric,
+    /// rows of different lengths or unsupported bits.
+    pub fn build_scan(rows: &Descriptors, distance: Distance, params: ScanParams) -> Option<Ann> {
+        let r = Ann::rows(rows)?;
+        let scan = QuantizedScan::build(r.data, r.dim, distance, params)?;
+        Some(Ann {
+            inner: AnnStructure::Scan(scan),
+        })
+    }
+
     /// Builds the graph of `rows` (ids are row numbers); `None` for an unsupported metric or
     /// rows of different lengths.
     pub fn build(rows: &Descriptors, distance: Distance, params: AnnParams) -> Option<Ann> {
@@ -277,55 +354,123 @@ impl Ann {
             },
         );
         Some(Ann {
-            distance,
-            params,
-            graph,
+            inner: AnnStructure::Graph(GraphAnn {
+                distance,
+                params,
+                graph,
+            }),
         })
     }
 
-    /// Checks that the graph is whole and was built over `rows` (their count and length).
+    /// The kind of structure.
+    pub fn kind(&self) -> AnnKind {
+        match self.inner {
+            AnnStructure::Graph(_) => AnnKind::Hnsw,
+            AnnStructure::Scan(_) => AnnKind::Scan,
+        }
+    }
+
+    /// The metric the run is compared by.
+    pub fn distance(&self) -> Distance {
+        match &self.inner {
+            AnnStructure::Graph(g) => g.distance,
+            AnnStructure::Scan(s) => s.distance,
+        }
+    }
+
+    /// The graph's parameters (`None` for a scan).
+    pub fn graph_params(&self) -> Option<AnnParams> {
+        match &self.inner {
+            AnnStructure::Graph(g) => Some(g.params),
+            AnnStructure::Scan(_) => None,
+        }
+    }
+
+    /// Sets the search effort: the graph's candidate list (`ef`) or the scan's rescored rows.
+    pub fn set_effort(&mut self, effort: usize) {
+        match &mut self.inner {
+            AnnStructure::Graph(g) => g.params.ef_search = effort,
+            AnnStructure::Scan(s) => s.params.rerank = effort,
+        }
+    }
+
+    /// Checks that the structure is whole and was built over `rows` (their count and length).
     pub fn check(&self, rows: &Descriptors) -> Result<(), String> {
         let r = Ann::rows(rows).ok_or("the descriptors have different lengths")?;
-        self.graph.check(r)
+        match &self.inner {
+            AnnStructure::Graph(g) => g.graph.check(r),
+            AnnStructure::Scan(s) => s.check(r.len(), r.dim),
+        }
+    }
+
+    /// Whether the structure was built over as many rows of this length as `r` has (the cheap
+    /// part of [`Ann::check`]).
+    fn fits(&self, r: &Rows) -> bool {
+        match &self.inner {
+            AnnStructure::Graph(g) => g.graph.len() == r.len(),
+            AnnStructure::Scan(s) => s.len() == r.len() && s.dim() == r.dim,
+        }
     }
 
     /// The approximate `k` nearest rows to `query`, with the exact dissimilarity of each; an
-    /// exact scan when the graph does not fit `rows` (see [`Ann::check`]).
+    /// exact scan when the structure does not fit `rows` (their count and length; the full
+    /// check is [`Ann::check`], which [`crate::Index`] runs when it reads the structure).
     pub fn search(&self, rows: &Descriptors, query: &[f32], k: usize) -> Vec<Hit> {
-        let dis = |a: &[f32], b: &[f32]| self.distance.eval(a, b);
-        let r = match Ann::rows(rows) {
-            Some(r) if r.len() == self.graph.len() && r.dim == query.len() => r,
+        let distance = self.distance();
+        let dis = |a: &[f32], b: &[f32]| distance.eval(a, b);
+        let r = match Ann::rows_of(rows, query.len()) {
+            Some(r) if self.fits(&r) => r,
             _ => return exact_top_k(rows, query, &dis, k),
         };
-        let found = self.graph.search(r, query, k, self.params.ef_search);
-        best_k(
-            found.into_iter().map(|(i, _)| Hit {
-                shape: i as usize,
-                dissimilarity: dis(query, rows.row(i as usize)),
-            }),
-            k,
-        )
+        match &self.inner {
+            AnnStructure::Graph(g) => {
+                let found = g.graph.search(r, query, k, g.params.ef_search);
+                best_k(
+                    found.into_iter().map(|(i, _)| Hit {
+                        shape: i as usize,
+                        dissimilarity: dis(query, rows.row(i as usize)),
+                    }),
+                    k,
+                )
+            }
+            AnnStructure::Scan(s) => s.search(query, k, &|i| rows.row(i), &dis),
+        }
     }
 
-    /// The graph as bytes: a format tag, then bincode.
+    /// The structure as bytes: a format tag, then bincode.
     pub fn to_bytes(&self) -> Result<Vec<u8>, String> {
-        let mut out = ANN_MAGIC.to_vec();
-        out.extend(bincode::serialize(self).map_err(|e| e.to_string())?);
+        let (magic, body) = match &self.inner {
+            AnnStructure::Graph(g) => (ANN_MAGIC, bincode::serialize(g)),
+            AnnStructure::Scan(s) => (SCAN_MAGIC, bincode::serialize(s)),
+        };
+        let mut out = magic.to_vec();
+        out.extend(body.map_err(|e| e.to_string())?);
         Ok(out)
     }
 
-    /// A graph from [`Ann::to_bytes`] (check it against its descriptors with [`Ann::check`]).
+    /// A structure from [`Ann::to_bytes`] (check it against its descriptors with
+    /// [`Ann::check`]).
     pub fn from_bytes(bytes: &[u8]) -> Result<Ann, String> {
-        let body = bytes
-            .strip_prefix(ANN_MAGIC.as_slice())
-            .ok_or("not a nonrigid graph file (format tag missing)")?;
         use bincode::Options;
-        bincode::DefaultOptions::new()
-            .with_fixint_encoding()
-            .allow_trailing_bytes()
-            .with_limit(body.len() as u64)
-            .deserialize(body)
-            .map_err(|e| e.to_string())
+        let options = |body: &[u8]| {
+            bincode::DefaultOptions::new()
+                .with_fixint_encoding()
+                .allow_trailing_bytes()
+                .with_limit(body.len() as u64)
+        };
+        if let Some(body) = bytes.strip_prefix(ANN_MAGIC.as_slice()) {
+            let g: GraphAnn = options(body).deserialize(body).map_err(|e| e.to_string())?;
+            return Ok(Ann {
+                inner: AnnStructure::Graph(g),
+            });
+        }
+        if let Some(body) = bytes.strip_prefix(SCAN_MAGIC.as_slice()) {
+            let s: QuantizedScan = options(body).deserialize(body).map_err(|e| e.to_string())?;
+            return Ok(Ann {
+                inner: AnnStructure::Scan(s),
+            });
+        }
+        Err("not a nonrigid approximate-search file (format tag missing)".into())
     }
 }
 
@@ -425,5 +570,50 @@ mod tests {
             assert!(mean >= 0.9, "{d:?}: recall@10 {mean}");
         }
         assert!(Ann::build(&rows, Distance::Correlation, AnnParams::default()).is_none());
+    }
+
+    #[test]
+    fn the_scan_round_trips_finds_members_and_refuses_other_rows() {
+        let rows = random(3000, 12, 6);
+        for d in [Distance::L2, Distance::L1, Distance::Cosine] {
+            let ann = Ann::build_kind(&rows, d, AnnKind::Scan, AnnParams::default()).unwrap();
+            assert_eq!(ann.kind(), AnnKind::Scan);
+            assert_eq!(ann.distance(), d);
+            let bytes = ann.to_bytes().unwrap();
+            assert_eq!(&bytes[..8], SCAN_MAGIC);
+            let back = Ann::from_bytes(&bytes).unwrap();
+            assert_eq!(back, ann);
+            assert!(back.check(&rows).is_ok());
+            let mut total = 0.0;
+            for qi in (0..3000).step_by(150) {
+                let q = rows.row(qi).to_vec();
+                let exact = exact_top_k(&rows, &q, &|a, b| d.eval(a, b), 10);
+                let approx = back.search(&rows, &q, 10);
+                assert_eq!(approx[0].shape, qi, "{d:?}: a member finds itself first");
+                // The dissimilarities are the run's own.
+                assert_eq!(
+                    approx[1].dissimilarity,
+                    d.eval(&q, rows.row(approx[1].shape))
+                );
+                total += recall(&exact, &approx);
+            }
+            assert!(total / 20.0 >= 0.97, "{d:?}: recall@10 {}", total / 20.0);
+            // Built over other rows: refused by the check, and search falls back to exact.
+            let other = random(2999, 12, 6);
+            assert!(back.check(&other).is_err());
+            let q = other.row(5).to_vec();
+            assert_eq!(
+                back.search(&other, &q, 3),
+                exact_top_k(&other, &q, &|a, b| d.eval(a, b), 3)
+            );
+        }
+        // A graph file is still read as a graph; a file of neither kind is refused.
+        let g = Ann::build(&rows, Distance::L2, AnnParams::default()).unwrap();
+        let back = Ann::from_bytes(&g.to_bytes().unwrap()).unwrap();
+        assert_eq!(back.kind(), AnnKind::Hnsw);
+        assert!(Ann::from_bytes(b"NRQSCN01").is_err());
+        assert!(Ann::from_bytes(b"something else").is_err());
+        assert_eq!(AnnKind::from_extension("q4"), Some(AnnKind::Scan));
+        assert_eq!(AnnKind::from_extension("hnsw"), Some(AnnKind::Hnsw));
     }
 }

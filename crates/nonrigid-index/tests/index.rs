@@ -95,6 +95,7 @@ fn build_into(
             track_report: None,
             keep_meshes: true,
             ann: AnnChoice::Never,
+            ..Default::default()
         },
         cache,
         progress: &NoProgress,
@@ -432,5 +433,54 @@ fn every_implemented_run_finds_a_member_first_at_distance_zero() {
                 );
             }
         }
+    }
+}
+
+#[test]
+fn the_approximate_structure_is_the_kind_asked_for_and_add_keeps_it() {
+    let _guard = serial();
+    use nonrigid_index::search::AnnKind;
+    let work = tempfile::tempdir().unwrap();
+    let (sources, shapes) = collection(work.path(), 3);
+    let cache = DiskCache::new(work.path().join("cache"));
+    let d2_only = || -> Vec<(Box<dyn Family>, Vec<&'static str>)> {
+        let f: Box<dyn Family> = Box::new(D2::default());
+        let runs = f.runs().to_vec();
+        vec![(f, runs)]
+    };
+    for (kind, ext) in [(AnnKind::Scan, ".q4"), (AnnKind::Hnsw, ".hnsw")] {
+        let dir = work.path().join(format!("index-{ext}"));
+        let opts = BuildOptions {
+            write: WriteOptions {
+                ann: AnnChoice::Always,
+                ann_kind: kind,
+                ..WriteOptions::default()
+            },
+            cache: &cache,
+            progress: &NoProgress,
+            reference: None,
+            shard: None,
+        };
+        let m = build(&dir, &sources, &shapes, &d2_only(), &opts).unwrap();
+        let ann = m.runs[0].ann.clone().expect("D2 is compared by a metric");
+        assert!(ann.ends_with(ext), "{kind:?}: {ann}");
+        let mut index = Index::open_with(&dir, vec![Box::new(D2::default())]).unwrap();
+        assert_eq!(index.ann("D2").unwrap().unwrap().kind(), kind);
+        // Added shapes get a structure of the same kind, and are found through it.
+        let path = work.path().join(format!("extra{ext}.off"));
+        nonrigid_mesh::io::write_mesh(&path, &mesh(1, 5)).unwrap();
+        let extra = vec![Source {
+            name: "extra".into(),
+            path: path.clone(),
+            class: None,
+        }];
+        let meshes = nonrigid_index::read_meshes(&[path]).unwrap();
+        let ids = index.add(&extra, meshes.clone(), false).unwrap();
+        let ann = index.manifest.runs[0].ann.clone().unwrap();
+        assert!(ann.ends_with(ext), "after add, {kind:?}: {ann}");
+        assert_eq!(index.ann("D2").unwrap().unwrap().kind(), kind);
+        let hits = index.query("D2", &meshes, 1, true).unwrap();
+        assert_eq!(hits[0][0].shape, ids[0]);
+        assert!(hits[0][0].dissimilarity.abs() < 1e-9);
     }
 }

@@ -341,7 +341,7 @@ impl Index {
     /// Builds an index of the database folder ``db`` (meshes and a ``.cla``, as
     /// ``nonrigid index build``) into ``out`` and opens it. ``runs``: None for every implemented
     /// run, a name, or a list of names. ``cache``: per-mesh cache folder (default
-    /// ``out/cache``); ``jobs``: worker threads; ``ann``: approximate search graphs (None: for
+    /// ``out/cache``); ``jobs``: worker threads; ``ann``: approximate search structures (None: for
     /// large collections only).
     #[staticmethod]
     #[pyo3(signature = (out, db, *, runs=None, seed=0, cache=None, jobs=None, keep_meshes=true, skip_bad=false, ann=None))]
@@ -384,6 +384,7 @@ impl Index {
                 Some(true) => nonrigid_index::AnnChoice::Always,
                 Some(false) => nonrigid_index::AnnChoice::Never,
             },
+            ann_kind: nonrigid_index::search::AnnKind::default(),
             track_report: None,
         };
         let inner = blocking(py, move || {
@@ -456,7 +457,7 @@ impl Index {
 
     /// The ``top`` shapes nearest to ``mesh`` under ``run`` (default: ``default_run``): a list
     /// of dicts (rank, id, name, class, file, dissimilarity), nearest first. A list of meshes
-    /// gives a list of such lists. ``ann=True`` searches the approximate graph when the index
+    /// gives a list of such lists. ``ann=True`` searches the approximate structure when the index
     /// has one for the run.
     #[pyo3(signature = (mesh, top=10, run=None, *, ann=false))]
     fn query<'py>(

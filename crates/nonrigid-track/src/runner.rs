@@ -581,8 +581,10 @@ pub struct IndexBuildOptions {
     pub shard: Option<(usize, usize)>,
     /// Copy the mesh files into the index (for refit and the 3-D view).
     pub keep_meshes: bool,
-    /// Approximate search graphs.
+    /// When to build approximate search structures.
     pub ann: nonrigid_index::AnnChoice,
+    /// Which approximate structure (quantised scan or graph).
+    pub ann_kind: nonrigid_index::search::AnnKind,
     /// A track report to link from the index.
     pub track_report: Option<String>,
 }
@@ -635,6 +637,7 @@ pub fn build_index(opts: &IndexBuildOptions) -> Result<nonrigid_index::manifest:
                 track_report: opts.track_report.clone(),
                 keep_meshes: opts.keep_meshes,
                 ann: opts.ann,
+                ann_kind: opts.ann_kind,
             },
             cache: &cache,
             progress: &progress,

@@ -1,6 +1,6 @@
-//! Fuzzes `Ann::from_bytes` and `Ann::check` (an `ann/<run>.hnsw` file) against fixed
-//! descriptors: a graph that passes its check must search without panicking and return rows
-//! that exist.
+//! Fuzzes `Ann::from_bytes` and `Ann::check` (an `ann/<run>.hnsw` graph or `ann/<run>.q4`
+//! quantised-scan file) against fixed descriptors: a structure that passes its check must
+//! search without panicking and return rows that exist.
 #![no_main]
 
 use libfuzzer_sys::fuzz_target;

@@ -229,13 +229,52 @@ impl Edbcf {
     /// SIFT descriptors of the depth views of a mesh already posed and inside the unit ball
     /// (module doc, steps 2 and 3).
     pub fn posed_features(&self, posed: &TriMesh) -> Result<Vec<Vec<u8>>, MethodError> {
-        let fail = |e: nonrigid_render::RenderError| MethodError::Failed(e.to_string());
         let dirs = nonrigid_render::geodesic_sphere(self.params.view_levels);
+        let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+        if rayon::current_num_threads() > 1 || cores == 1 {
+            use rayon::prelude::*;
+            return dirs
+                .par_chunks(1)
+                .map(|d| self.direction_features(posed, d))
+                .collect::<Result<Vec<_>, _>>()
+                .map(|v| v.into_iter().flatten().collect());
+        }
+        // A shape described inside its one-thread pool (a query, or fewer shapes than
+        // threads): its views are independent, so they are spread over the machine's cores in
+        // contiguous runs and joined in order; the bytes do not depend on the split.
+        let per = dirs.len().div_ceil(cores.min(8));
+        let parts: Vec<Result<Vec<Vec<u8>>, MethodError>> = std::thread::scope(|scope| {
+            let handles: Vec<_> = dirs
+                .chunks(per.max(1))
+                .map(|d| scope.spawn(move || self.direction_features(posed, d)))
+                .collect();
+            handles
+                .into_iter()
+                .map(|h| {
+                    h.join().unwrap_or_else(|_| {
+                        Err(MethodError::Failed("a view thread panicked".into()))
+                    })
+                })
+                .collect()
+        });
+        let mut out = Vec::with_capacity(dirs.len());
+        for p in parts {
+            out.extend(p?);
+        }
+        Ok(out)
+    }
+
+    /// SIFT descriptors of the depth views of `posed` from `dirs`, in order.
+    fn direction_features(
+        &self,
+        posed: &TriMesh,
+        dirs: &[[f64; 3]],
+    ) -> Result<Vec<Vec<u8>>, MethodError> {
+        let fail = |e: nonrigid_render::RenderError| MethodError::Failed(e.to_string());
         let side = self.params.image_side;
-        let images = depth_views(posed, &dirs, side).map_err(fail)?;
-        use rayon::prelude::*;
+        let images = depth_views(posed, dirs, side).map_err(fail)?;
         images
-            .par_iter()
+            .iter()
             .map(|img| {
                 let f = sift(img, side as usize, side as usize, &SiftParams::default())
                     .map_err(fail)?;
@@ -617,6 +656,34 @@ mod tests {
             *p = [1.7 * q[0] + 0.3, 1.7 * q[1] - 2.0, 1.7 * q[2] + 0.5];
         }
         m
+    }
+
+    #[test]
+    fn views_split_over_threads_give_the_same_features_as_one_pool() {
+        let family = Edbcf {
+            params: EdbcfParams {
+                image_side: 96,
+                view_levels: 1,
+                ..EdbcfParams::default()
+            },
+        };
+        let posed = family.cmbof_pose(&starfish(3)).unwrap().mesh;
+        let one = rayon::ThreadPoolBuilder::new()
+            .num_threads(1)
+            .build()
+            .unwrap();
+        let three = rayon::ThreadPoolBuilder::new()
+            .num_threads(3)
+            .build()
+            .unwrap();
+        let split = one.install(|| family.posed_features(&posed).unwrap());
+        let pooled = three.install(|| family.posed_features(&posed).unwrap());
+        assert_eq!(split.len(), nonrigid_render::geodesic_sphere(1).len());
+        assert_eq!(split, pooled);
+        let serial = family
+            .direction_features(&posed, &nonrigid_render::geodesic_sphere(1))
+            .unwrap();
+        assert_eq!(split, serial);
     }
 
     #[test]

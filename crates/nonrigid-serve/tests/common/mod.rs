@@ -63,6 +63,7 @@ pub fn fixture() -> Fixture {
             track_report: Some("report.html".into()),
             keep_meshes: true,
             ann: AnnChoice::Never,
+            ..Default::default()
         },
         cache: &cache,
         progress: &NoProgress,
