@@ -291,7 +291,10 @@ impl QuantizedScan {
         {
             return Err("the quantiser's tables have the wrong length".into());
         }
-        let want = self.blocks().checked_mul(self.pairs() * BLOCK_ROWS);
+        let want = self
+            .pairs()
+            .checked_mul(BLOCK_ROWS)
+            .and_then(|b| b.checked_mul(self.blocks()));
         if want != Some(self.codes.len()) {
             return Err(format!(
                 "{} code bytes where {n} rows of length {dim} need {}",
@@ -347,7 +350,8 @@ impl QuantizedScan {
     }
 
     /// The approximate `k` nearest rows to `query` (of length [`QuantizedScan::dim`]), with
-    /// `dissimilarity(query, row)` of each; `row(i)` gives row `i`.
+    /// `dissimilarity(query, row)` of each; `row(i)` gives row `i`. Empty unless
+    /// [`QuantizedScan::check`] passes for the scan's own row count and length.
     pub fn search<'r>(
         &self,
         query: &[f32],
@@ -355,10 +359,15 @@ impl QuantizedScan {
         row: &(dyn Fn(usize) -> &'r [f32] + Sync),
         dissimilarity: &(dyn Fn(&[f32], &[f32]) -> f64 + Sync),
     ) -> Vec<Hit> {
-        if k == 0 || self.rows == 0 || query.len() != self.dim {
+        if k == 0
+            || self.rows == 0
+            || query.len() != self.dim
+            || self.check(self.rows, self.dim).is_err()
+        {
             return Vec::new();
         }
-        let keep = self.params.rerank.max(k);
+        // A rescoring depth read from a file may be anything: never more than the rows.
+        let keep = self.params.rerank.max(k).min(self.rows);
         let candidates = self.candidates(query, keep);
         let mut hits: Vec<Hit> = candidates
             .into_iter()

@@ -408,7 +408,8 @@ impl Ann {
     fn fits(&self, r: &Rows) -> bool {
         match &self.inner {
             AnnStructure::Graph(g) => g.graph.len() == r.len(),
-            AnnStructure::Scan(s) => s.len() == r.len() && s.dim() == r.dim,
+            // The scan's full check is O(1) (lengths only), and its unsafe kernel relies on it.
+            AnnStructure::Scan(s) => s.check(r.len(), r.dim).is_ok(),
         }
     }
 
@@ -598,6 +599,15 @@ mod tests {
                 total += recall(&exact, &approx);
             }
             assert!(total / 20.0 >= 0.97, "{d:?}: recall@10 {}", total / 20.0);
+            // Any rescoring depth (a file may hold anything) stays within the rows: all of
+            // them rescored is the exact result.
+            let mut deep = back.clone();
+            deep.set_effort(usize::MAX);
+            let q = rows.row(7).to_vec();
+            assert_eq!(
+                deep.search(&rows, &q, 10),
+                exact_top_k(&rows, &q, &|a, b| d.eval(a, b), 10)
+            );
             // Built over other rows: refused by the check, and search falls back to exact.
             let other = random(2999, 12, 6);
             assert!(back.check(&other).is_err());
