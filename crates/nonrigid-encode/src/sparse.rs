@@ -5,9 +5,17 @@
 //! `min_a 1/2 ||y - D a||^2 + lambda1 ||a||_1 + lambda2/2 ||a||^2`, atoms (columns of D) in the
 //! unit ball (`||d_j|| <= 1`, Mairal's constraint; the projection makes them unit-norm in practice).
 //!
-//! Codes: cyclic coordinate descent on the Gram matrix `G = D^T D` (Friedman, Hastie & Tibshirani
-//! 2010, "covariance updates"), hand-written: no maintained Rust crate offers an elastic-net
-//! solver over a fixed dictionary. Dictionary: Mairal's online algorithm with mini-batches, block
+//! Codes (`lambda2 > 0`): semismooth Newton on the dual, whose variable is the residual
+//! `r = y - D a` in the signal's own dimension `m`: `max_r y^T r - 1/2 |r|^2 - 1/(2 lambda2)
+//! sum_j S(d_j^T r)^2` with `S` the soft threshold at `lambda1`, and `a_j = S(d_j^T r) / lambda2`.
+//! The dual is concave and piecewise quadratic; each Newton step solves one `m x m` system
+//! `(I + D_A D_A^T / lambda2) dr = grad` over the atoms `A` above the threshold, with an Armijo
+//! line search, and ends exactly once `A` settles (a few steps). Cyclic coordinate descent on
+//! the Gram matrix `G = D^T D` (Friedman, Hastie & Tibshirani 2010, "covariance updates") needs
+//! hundreds of sweeps on a large, coherent dictionary (1024 atoms of smooth curves in 32
+//! dimensions: `examples/bench_sparse.rs`); it stays for `lambda2 = 0`, for warm starts and as
+//! the fallback should Newton not converge. Hand-written: no maintained Rust crate offers an
+//! elastic-net solver over a fixed dictionary. Dictionary: Mairal's online algorithm with mini-batches, block
 //! coordinate descent on the atoms (Alg. 2) and re-seeding of unused atoms from random samples.
 
 use crate::error::{EncodeError, Result};
@@ -155,11 +163,16 @@ impl Dictionary {
         x.check_dim("sparse-coding input", self.atoms.dim)?;
         x.check_finite("sparse-coding input")?;
         check_sparse_params(p)?;
-        let g = self.gram();
         let k = self.len();
+        let gram = std::sync::OnceLock::new();
+        let atoms: Vec<f64> = self.atoms.data.iter().map(|&v| v as f64).collect();
         let mut out = Features::zeros(x.rows(), k);
         out.data.par_chunks_mut(k).enumerate().for_each(|(i, o)| {
-            let a = solve(&g, &self.correlations(x.row(i)), p, None);
+            let y: Vec<f64> = x.row(i).iter().map(|&v| v as f64).collect();
+            let a = solve_dual(&atoms, &y, p).unwrap_or_else(|| {
+                let g = gram.get_or_init(|| self.gram());
+                solve(g, &self.correlations(x.row(i)), p, None)
+            });
             o.iter_mut().zip(a).for_each(|(o, v)| *o = v as f32);
         });
         Ok(out)
@@ -328,6 +341,108 @@ pub fn solve(g: &[f64], c: &[f64], p: &SparseParams, warm: Option<&[f64]>) -> Ve
     a
 }
 
+/// The elastic-net code of `y` (length `m`) against the atoms (`k x m`, row-major) by
+/// semismooth Newton on the dual (module doc); `None` when `lambda2 = 0` (no dual of this form)
+/// or Newton has not converged in 100 steps, for the caller to fall back on [`solve`].
+pub fn solve_dual(atoms: &[f64], y: &[f64], p: &SparseParams) -> Option<Vec<f64>> {
+    let m = y.len();
+    if p.lambda2 <= 0.0 || m == 0 || atoms.len() % m != 0 {
+        return None;
+    }
+    let k = atoms.len() / m;
+    let threshold = |z: f64| soft_threshold(z, p.lambda1, p.positive);
+    let correlate = |r: &[f64], z: &mut [f64]| {
+        for (zj, d) in z.iter_mut().zip(atoms.chunks_exact(m)) {
+            *zj = d.iter().zip(r).map(|(a, b)| a * b).sum();
+        }
+    };
+    let dual = |r: &[f64], z: &[f64]| -> f64 {
+        let lin: f64 = y.iter().zip(r).map(|(a, b)| a * b - 0.5 * b * b).sum();
+        lin - z.iter().map(|&v| threshold(v).powi(2)).sum::<f64>() / (2.0 * p.lambda2)
+    };
+    let scale = y.iter().fold(1.0f64, |s, v| s.max(v.abs()));
+    let mut r = y.to_vec();
+    let mut z = vec![0.0; k];
+    correlate(&r, &mut z);
+    let mut value = dual(&r, &z);
+    let mut h = vec![0.0f64; m * m];
+    let (mut trial_r, mut trial_z) = (vec![0.0; m], vec![0.0; k]);
+    for _ in 0..100 {
+        // Gradient y - r - D a(r) and Hessian I + D_A D_A^T / lambda2.
+        let mut grad: Vec<f64> = y.iter().zip(&r).map(|(a, b)| a - b).collect();
+        h.iter_mut().for_each(|v| *v = 0.0);
+        for (zj, d) in z.iter().zip(atoms.chunks_exact(m)) {
+            let s = threshold(*zj);
+            if s == 0.0 {
+                continue;
+            }
+            let aj = s / p.lambda2;
+            grad.iter_mut().zip(d).for_each(|(g, dv)| *g -= aj * dv);
+            for (u, &du) in d.iter().enumerate() {
+                let w = du / p.lambda2;
+                for (hv, &dv) in h[u * m..u * m + u + 1].iter_mut().zip(d) {
+                    *hv += w * dv;
+                }
+            }
+        }
+        if grad.iter().all(|g| g.abs() <= 1e-13 * scale) {
+            return Some(z.iter().map(|&v| threshold(v) / p.lambda2).collect());
+        }
+        for u in 0..m {
+            h[u * m + u] += 1.0;
+        }
+        let step = cholesky_solve(&mut h, &grad, m)?;
+        let slope: f64 = step.iter().zip(&grad).map(|(a, b)| a * b).sum();
+        let mut t = 1.0f64;
+        loop {
+            trial_r
+                .iter_mut()
+                .zip(&r)
+                .zip(&step)
+                .for_each(|((o, a), b)| *o = a + t * b);
+            correlate(&trial_r, &mut trial_z);
+            let v = dual(&trial_r, &trial_z);
+            if v >= value + 1e-4 * t * slope || t < 1e-10 {
+                value = v;
+                break;
+            }
+            t *= 0.5;
+        }
+        std::mem::swap(&mut r, &mut trial_r);
+        std::mem::swap(&mut z, &mut trial_z);
+    }
+    None
+}
+
+/// Solves `H x = b` for a symmetric positive definite `m x m` matrix whose lower triangle is in
+/// `h` (row-major; overwritten by its Cholesky factor); `None` when a pivot is not positive.
+fn cholesky_solve(h: &mut [f64], b: &[f64], m: usize) -> Option<Vec<f64>> {
+    for r in 0..m {
+        for q in 0..=r {
+            let dot: f64 = (0..q).map(|t| h[r * m + t] * h[q * m + t]).sum();
+            let v = h[r * m + q] - dot;
+            if r == q {
+                if v <= 0.0 || !v.is_finite() {
+                    return None;
+                }
+                h[r * m + r] = v.sqrt();
+            } else {
+                h[r * m + q] = v / h[q * m + q];
+            }
+        }
+    }
+    let mut x = b.to_vec();
+    for r in 0..m {
+        let dot: f64 = (0..r).map(|t| h[r * m + t] * x[t]).sum();
+        x[r] = (x[r] - dot) / h[r * m + r];
+    }
+    for r in (0..m).rev() {
+        let dot: f64 = (r + 1..m).map(|t| h[t * m + r] * x[t]).sum();
+        x[r] = (x[r] - dot) / h[r * m + r];
+    }
+    Some(x)
+}
+
 /// Mean of the code rows (the sum-pooling of card 4, divided by the count).
 pub fn pool_mean(codes: &Features) -> Vec<f32> {
     let mut acc = vec![0.0f64; codes.dim];
@@ -410,6 +525,136 @@ mod tests {
             }
             // Sparse but not trivially zero.
             assert!(nnz > 0 && nnz < 20 * 30 / 2, "{nnz}");
+        }
+    }
+
+    /// Plain cyclic coordinate descent, run far past [`SparseParams::max_sweeps`].
+    fn solve_cyclic(g: &[f64], c: &[f64], p: &SparseParams) -> Vec<f64> {
+        solve(
+            g,
+            c,
+            &SparseParams {
+                max_sweeps: 200_000,
+                tol: 1e-15,
+                ..*p
+            },
+            None,
+        )
+    }
+
+    fn unit_rows(mut f: Features) -> Dictionary {
+        for j in 0..f.rows() {
+            let r = f.row(j).to_vec();
+            set_unit(f.row_mut(j), &r);
+        }
+        Dictionary { atoms: f }
+    }
+
+    /// Smooth positive curves (sigmoids of random centre and slope) at 32 points: a large
+    /// dictionary of them is as coherent as SPH's rho-curve atoms.
+    fn smooth_curves(n: usize, seed: u64) -> Features {
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let mut data = Vec::with_capacity(n * 32);
+        for _ in 0..n {
+            let (c, s) = (rng.random::<f64>(), 2.0 + 20.0 * rng.random::<f64>());
+            data.extend((0..32).map(|t| {
+                let x = t as f64 / 31.0;
+                (1.0 / (1.0 + (-(x - c) * s).exp())) as f32
+            }));
+        }
+        Features::new(data, 32).unwrap()
+    }
+
+    /// Largest elastic-net KKT violation of an f64 code (see [`check_kkt`]).
+    fn kkt_violation(atoms: &[f64], y: &[f64], a: &[f64], p: &SparseParams) -> f64 {
+        let m = y.len();
+        let mut res = y.to_vec();
+        for (d, &aj) in atoms.chunks_exact(m).zip(a) {
+            res.iter_mut().zip(d).for_each(|(r, dv)| *r -= aj * dv);
+        }
+        atoms
+            .chunks_exact(m)
+            .zip(a)
+            .map(|(d, &aj)| {
+                let r: f64 = d.iter().zip(&res).map(|(u, v)| u * v).sum::<f64>() - p.lambda2 * aj;
+                if aj > 0.0 {
+                    (r - p.lambda1).abs()
+                } else if aj < 0.0 {
+                    (r + p.lambda1).abs()
+                } else if p.positive {
+                    (r - p.lambda1).max(0.0)
+                } else {
+                    (r.abs() - p.lambda1).max(0.0)
+                }
+            })
+            .fold(0.0, f64::max)
+    }
+
+    #[test]
+    fn dual_newton_equals_converged_coordinate_descent() {
+        let dict = unit_rows(random(30, 10, 1));
+        let g = dict.gram();
+        let atoms: Vec<f64> = dict.atoms.data.iter().map(|&v| v as f64).collect();
+        let x = random(20, 10, 2);
+        for positive in [false, true] {
+            let p = SparseParams {
+                positive,
+                ..Default::default()
+            };
+            let mut nnz = 0;
+            for i in 0..x.rows() {
+                let y: Vec<f64> = x.row(i).iter().map(|&v| v as f64).collect();
+                let newton = solve_dual(&atoms, &y, &p).expect("converges");
+                let cd = solve_cyclic(&g, &dict.correlations(x.row(i)), &p);
+                for (a, b) in newton.iter().zip(&cd) {
+                    assert!((a - b).abs() < 1e-9, "row {i}: {a} vs {b}");
+                }
+                nnz += newton.iter().filter(|v| **v != 0.0).count();
+            }
+            assert!(nnz > 0, "all codes zero");
+        }
+    }
+
+    #[test]
+    fn dual_newton_meets_kkt_on_a_large_coherent_dictionary() {
+        // Here cyclic descent stops at its sweep cap with KKT violations of about 5e-3
+        // (`examples/bench_sparse.rs`).
+        let dict = unit_rows(smooth_curves(1024, 11));
+        let atoms: Vec<f64> = dict.atoms.data.iter().map(|&v| v as f64).collect();
+        let x = smooth_curves(8, 12);
+        for positive in [false, true] {
+            let p = SparseParams {
+                positive,
+                ..Default::default()
+            };
+            for i in 0..x.rows() {
+                let y: Vec<f64> = x.row(i).iter().map(|&v| v as f64).collect();
+                let a = solve_dual(&atoms, &y, &p).expect("converges");
+                assert!(a.iter().filter(|v| **v != 0.0).count() > 3);
+                let v = kkt_violation(&atoms, &y, &a, &p);
+                assert!(
+                    v < 1e-10,
+                    "row {i}, positive {positive}: KKT violated by {v}"
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn a_signal_below_every_threshold_codes_to_zero_and_lambda2_zero_has_no_dual() {
+        let dict = unit_rows(random(16, 6, 3));
+        let atoms: Vec<f64> = dict.atoms.data.iter().map(|&v| v as f64).collect();
+        let p = SparseParams::default();
+        // |d_j^T y| <= |y| = 0.1 < lambda1 for unit atoms.
+        let y = vec![0.1 / 6f64.sqrt(); 6];
+        assert_eq!(solve_dual(&atoms, &y, &p), Some(vec![0.0; 16]));
+        let lasso = SparseParams { lambda2: 0.0, ..p };
+        assert_eq!(solve_dual(&atoms, &y, &lasso), None);
+        // encode falls back on coordinate descent there and still meets KKT.
+        let x = random(5, 6, 4);
+        let codes = dict.encode(&x, &lasso).unwrap();
+        for i in 0..x.rows() {
+            check_kkt(&dict, x.row(i), codes.row(i), &lasso, 1e-5);
         }
     }
 

@@ -41,7 +41,9 @@
 //! 6. *Sparse coding* \[seed eq. 10\]: dictionaries of 256 and 1024 unit atoms in R^32 learned
 //!    (Mairal et al.'s online algorithm, [`nonrigid_encode::sparse`]) on 100,000 `rho`-curves
 //!    sampled evenly over the shapes; elastic net with `lambda1 = 0.15`, `lambda2 = 0.01`, codes
-//!    unconstrained in sign \[guess, the card's\]. Each shape codes
+//!    unconstrained in sign \[guess, the card's\], solved exactly (semismooth Newton on the
+//!    dual, [`nonrigid_encode::sparse::solve_dual`]: cyclic coordinate descent stops at its
+//!    sweep cap on so coherent a dictionary). Each shape codes
 //!    [`SphParams::coded_cells`] = 4,096 of its cells drawn uniformly (seeded by the mesh's
 //!    content hash), mean-pooled, signed square root. The card allows "every voxel's row (or a
 //!    large random subset)": coding all 250,000 cells against 1024 atoms costs about a minute
@@ -635,7 +637,7 @@ impl Family for Sph {
             }
         }
         let fit_key = format!(
-            "sph-fit-v1;{p:?};seed={};db={}",
+            "sph-fit-v2;{p:?};seed={};db={}",
             ctx.seed,
             blake3::hash(shapes.hashes.join(",").as_bytes()).to_hex()
         );
