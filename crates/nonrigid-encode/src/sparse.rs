@@ -346,7 +346,7 @@ pub fn solve(g: &[f64], c: &[f64], p: &SparseParams, warm: Option<&[f64]>) -> Ve
 /// or Newton has not converged in 100 steps, for the caller to fall back on [`solve`].
 pub fn solve_dual(atoms: &[f64], y: &[f64], p: &SparseParams) -> Option<Vec<f64>> {
     let m = y.len();
-    if p.lambda2 <= 0.0 || m == 0 || atoms.len() % m != 0 {
+    if p.lambda2 <= 0.0 || m == 0 || !atoms.len().is_multiple_of(m) {
         return None;
     }
     let k = atoms.len() / m;
