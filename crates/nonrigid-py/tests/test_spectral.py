@@ -110,12 +110,36 @@ def test_sihks_and_wks_shapes_and_invariances(small_torus):
 # Last in this file: the interrupted solve finishes on its own thread in the background.
 def test_ctrl_c_interrupts_a_long_call():
     v, f = torus(nu=240, nv=100, seed=9)
-    timer = threading.Timer(0.3, lambda: os.kill(os.getpid(), signal.SIGINT))
+    # Ctrl-C every 0.2 s from 0.3 s on, until the call ends: one lost or early signal cannot make
+    # the test pass or fail by chance. The handler raises once and ignores the rest, so no
+    # KeyboardInterrupt escapes the test.
+    raised = []
+
+    def once(signum, frame):
+        if not raised:
+            raised.append(signum)
+            raise KeyboardInterrupt
+
+    done = threading.Event()
+
+    def press():
+        if done.wait(0.3):
+            return
+        while not done.is_set():
+            os.kill(os.getpid(), signal.SIGINT)
+            done.wait(0.2)
+
+    previous = signal.signal(signal.SIGINT, once)
+    sender = threading.Thread(target=press)
     start = time.perf_counter()
-    timer.start()
+    sender.start()
     try:
         with pytest.raises(KeyboardInterrupt):
             nonrigid.eigs(v, f, 300)
+        elapsed = time.perf_counter() - start
     finally:
-        timer.cancel()
-    assert time.perf_counter() - start < 3.0
+        done.set()
+        sender.join()
+        time.sleep(0.05)  # signals still pending reach `once` (and are ignored) here
+        signal.signal(signal.SIGINT, previous)
+    assert elapsed < 3.0
