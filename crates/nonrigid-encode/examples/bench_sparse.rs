@@ -2,7 +2,7 @@
 //! coherent dictionaries of 256 and 1024 unit atoms of the same kind, the shape of
 //! SPH_SparseCoding's per-shape work: `cargo run --release -p nonrigid-encode --example bench_sparse`.
 
-use nonrigid_encode::sparse::{Dictionary, SparseParams};
+use nonrigid_encode::sparse::{kkt_violation, Dictionary, SparseParams};
 use nonrigid_encode::Features;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -29,32 +29,14 @@ fn main() {
         let codes = dict.encode(&x, &SparseParams::default()).unwrap();
         let nnz = codes.data.iter().filter(|v| **v != 0.0).count();
         let p = SparseParams::default();
-        let mut worst = 0.0f64;
-        for i in 0..64 {
-            let (y, a) = (x.row(i), codes.row(i));
-            let mut res: Vec<f64> = y.iter().map(|&v| v as f64).collect();
-            for (j, &aj) in a.iter().enumerate() {
-                for (r, &d) in res.iter_mut().zip(dict.atoms.row(j)) {
-                    *r -= aj as f64 * d as f64;
-                }
-            }
-            for (j, &aj) in a.iter().enumerate() {
-                let r: f64 = dict
-                    .atoms
-                    .row(j)
-                    .iter()
-                    .zip(&res)
-                    .map(|(&d, &e)| d as f64 * e)
-                    .sum::<f64>()
-                    - p.lambda2 * aj as f64;
-                let v = if aj != 0.0 {
-                    (r - p.lambda1 * (aj as f64).signum()).abs()
-                } else {
-                    (r.abs() - p.lambda1).max(0.0)
-                };
-                worst = worst.max(v);
-            }
-        }
+        let atoms64: Vec<f64> = dict.atoms.data.iter().map(|&v| v as f64).collect();
+        let worst = (0..64)
+            .map(|i| {
+                let y: Vec<f64> = x.row(i).iter().map(|&v| v as f64).collect();
+                let a: Vec<f64> = codes.row(i).iter().map(|&v| v as f64).collect();
+                kkt_violation(&atoms64, &y, &a, &p)
+            })
+            .fold(0.0, f64::max);
         println!(
             "{atoms} atoms: {:.3} s for {} rows, {:.1} non-zeros per row, largest KKT violation {:.2e} (64 rows)",
             t.elapsed().as_secs_f64(),

@@ -443,6 +443,34 @@ fn cholesky_solve(h: &mut [f64], b: &[f64], m: usize) -> Option<Vec<f64>> {
     Some(x)
 }
 
+/// The largest violation of the elastic-net optimality (KKT) conditions by code `a` of `y`
+/// against the atoms (`k x m`, row-major): with `r_j = d_j^T (y - D a) - lambda2 a_j`,
+/// `|r_j - lambda1 sign(a_j)|` on the support and how far `|r_j|` (`r_j` when codes are
+/// non-negative) exceeds `lambda1` off it. Zero exactly at the minimiser.
+pub fn kkt_violation(atoms: &[f64], y: &[f64], a: &[f64], p: &SparseParams) -> f64 {
+    let m = y.len();
+    let mut res = y.to_vec();
+    for (d, &aj) in atoms.chunks_exact(m).zip(a) {
+        res.iter_mut().zip(d).for_each(|(r, dv)| *r -= aj * dv);
+    }
+    atoms
+        .chunks_exact(m)
+        .zip(a)
+        .map(|(d, &aj)| {
+            let r: f64 = d.iter().zip(&res).map(|(u, v)| u * v).sum::<f64>() - p.lambda2 * aj;
+            if aj > 0.0 {
+                (r - p.lambda1).abs()
+            } else if aj < 0.0 {
+                (r + p.lambda1).abs()
+            } else if p.positive {
+                (r - p.lambda1).max(0.0)
+            } else {
+                (r.abs() - p.lambda1).max(0.0)
+            }
+        })
+        .fold(0.0, f64::max)
+}
+
 /// Mean of the code rows (the sum-pooling of card 4, divided by the count).
 pub fn pool_mean(codes: &Features) -> Vec<f32> {
     let mut acc = vec![0.0f64; codes.dim];
@@ -563,31 +591,6 @@ mod tests {
             }));
         }
         Features::new(data, 32).unwrap()
-    }
-
-    /// Largest elastic-net KKT violation of an f64 code (see [`check_kkt`]).
-    fn kkt_violation(atoms: &[f64], y: &[f64], a: &[f64], p: &SparseParams) -> f64 {
-        let m = y.len();
-        let mut res = y.to_vec();
-        for (d, &aj) in atoms.chunks_exact(m).zip(a) {
-            res.iter_mut().zip(d).for_each(|(r, dv)| *r -= aj * dv);
-        }
-        atoms
-            .chunks_exact(m)
-            .zip(a)
-            .map(|(d, &aj)| {
-                let r: f64 = d.iter().zip(&res).map(|(u, v)| u * v).sum::<f64>() - p.lambda2 * aj;
-                if aj > 0.0 {
-                    (r - p.lambda1).abs()
-                } else if aj < 0.0 {
-                    (r + p.lambda1).abs()
-                } else if p.positive {
-                    (r - p.lambda1).max(0.0)
-                } else {
-                    (r.abs() - p.lambda1).max(0.0)
-                }
-            })
-            .fold(0.0, f64::max)
     }
 
     #[test]

@@ -470,26 +470,12 @@ impl QuantizedScan {
         let block_bytes = pairs * BLOCK_ROWS;
         debug_assert!(pairs <= PAIRS_PER_PASS && tables.len() >= block_bytes);
         debug_assert!(self.codes.len() >= range.end * block_bytes);
-        let nibble = _mm256_set1_epi8(15);
-        let low_bytes = _mm256_set1_epi16(0x00ff);
         // Register element e holds row ROW_OF[e] of its half (see `block_sums_avx2`).
         const ROW_OF: [usize; 16] = [0, 2, 4, 6, 8, 10, 12, 14, 1, 3, 5, 7, 9, 11, 13, 15];
         for b in range {
             let block = self.codes.as_ptr().add(b * block_bytes);
-            let (mut lo_even, mut lo_odd) = (_mm256_setzero_si256(), _mm256_setzero_si256());
-            let (mut hi_even, mut hi_odd) = (_mm256_setzero_si256(), _mm256_setzero_si256());
-            for q in 0..pairs {
-                let v = _mm256_loadu_si256(block.add(q * 32) as *const __m256i);
-                let t = _mm256_loadu_si256(tables.as_ptr().add(q * 32) as *const __m256i);
-                let lo = _mm256_and_si256(v, nibble);
-                let hi = _mm256_and_si256(_mm256_srli_epi16(v, 4), nibble);
-                let rl = _mm256_shuffle_epi8(t, lo);
-                let rh = _mm256_shuffle_epi8(t, hi);
-                lo_even = _mm256_add_epi16(lo_even, _mm256_and_si256(rl, low_bytes));
-                lo_odd = _mm256_add_epi16(lo_odd, _mm256_srli_epi16(rl, 8));
-                hi_even = _mm256_add_epi16(hi_even, _mm256_and_si256(rh, low_bytes));
-                hi_odd = _mm256_add_epi16(hi_odd, _mm256_srli_epi16(rh, 8));
-            }
+            let [lo_even, lo_odd, hi_even, hi_odd] =
+                accumulate_lookups(block, tables.as_ptr(), 0..pairs);
             // Sum the two coordinates' lanes: [even rows | odd rows] of each half.
             let sum_lo = _mm256_add_epi16(
                 _mm256_permute2x128_si256(lo_even, lo_odd, 0x20),
@@ -594,6 +580,38 @@ fn block_sums_portable(block: &[u8], tables: &[u8], pairs: usize, sums: &mut [u3
     }
 }
 
+/// The table lookups of code pairs `pairs` of one block (codes at `block`, tables at `tables`,
+/// 32 bytes per pair each), summed into four `u16` accumulators: rows 0-15 (low nibbles) even
+/// and odd bytes, then rows 16-31 (high nibbles) even and odd bytes. The caller keeps
+/// `pairs.len() <= PAIRS_PER_PASS` so no lane overflows, and both pointers valid that far.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+#[inline]
+unsafe fn accumulate_lookups(
+    block: *const u8,
+    tables: *const u8,
+    pairs: std::ops::Range<usize>,
+) -> [std::arch::x86_64::__m256i; 4] {
+    use std::arch::x86_64::*;
+    let nibble = _mm256_set1_epi8(15);
+    let low_bytes = _mm256_set1_epi16(0x00ff);
+    let (mut lo_even, mut lo_odd) = (_mm256_setzero_si256(), _mm256_setzero_si256());
+    let (mut hi_even, mut hi_odd) = (_mm256_setzero_si256(), _mm256_setzero_si256());
+    for q in pairs {
+        let v = _mm256_loadu_si256(block.add(q * 32) as *const __m256i);
+        let t = _mm256_loadu_si256(tables.add(q * 32) as *const __m256i);
+        let lo = _mm256_and_si256(v, nibble);
+        let hi = _mm256_and_si256(_mm256_srli_epi16(v, 4), nibble);
+        let rl = _mm256_shuffle_epi8(t, lo);
+        let rh = _mm256_shuffle_epi8(t, hi);
+        lo_even = _mm256_add_epi16(lo_even, _mm256_and_si256(rl, low_bytes));
+        lo_odd = _mm256_add_epi16(lo_odd, _mm256_srli_epi16(rl, 8));
+        hi_even = _mm256_add_epi16(hi_even, _mm256_and_si256(rh, low_bytes));
+        hi_odd = _mm256_add_epi16(hi_odd, _mm256_srli_epi16(rh, 8));
+    }
+    [lo_even, lo_odd, hi_even, hi_odd]
+}
+
 /// [`block_sums`] with AVX2 byte shuffles: the even and odd bytes of each lookup are summed in
 /// separate `u16` accumulators, flushed to `u32` every [`PAIRS_PER_PASS`] pairs.
 #[cfg(target_arch = "x86_64")]
@@ -602,28 +620,12 @@ unsafe fn block_sums_avx2(block: &[u8], tables: &[u8], pairs: usize, sums: &mut 
     use std::arch::x86_64::*;
     debug_assert!(block.len() >= pairs * 32 && tables.len() >= pairs * 32);
     *sums = [0; BLOCK_ROWS];
-    let nibble = _mm256_set1_epi8(15);
-    let low_bytes = _mm256_set1_epi16(0x00ff);
     let mut p = 0;
     while p < pairs {
         let end = (p + PAIRS_PER_PASS).min(pairs);
-        // Accumulators: rows 0-15 (low nibbles) and 16-31 (high nibbles), even and odd bytes.
-        let (mut lo_even, mut lo_odd) = (_mm256_setzero_si256(), _mm256_setzero_si256());
-        let (mut hi_even, mut hi_odd) = (_mm256_setzero_si256(), _mm256_setzero_si256());
-        for q in p..end {
-            let v = _mm256_loadu_si256(block.as_ptr().add(q * 32) as *const __m256i);
-            let t = _mm256_loadu_si256(tables.as_ptr().add(q * 32) as *const __m256i);
-            let lo = _mm256_and_si256(v, nibble);
-            let hi = _mm256_and_si256(_mm256_srli_epi16(v, 4), nibble);
-            let rl = _mm256_shuffle_epi8(t, lo);
-            let rh = _mm256_shuffle_epi8(t, hi);
-            lo_even = _mm256_add_epi16(lo_even, _mm256_and_si256(rl, low_bytes));
-            lo_odd = _mm256_add_epi16(lo_odd, _mm256_srli_epi16(rl, 8));
-            hi_even = _mm256_add_epi16(hi_even, _mm256_and_si256(rh, low_bytes));
-            hi_odd = _mm256_add_epi16(hi_odd, _mm256_srli_epi16(rh, 8));
-        }
+        let accs = accumulate_lookups(block.as_ptr(), tables.as_ptr(), p..end);
         let mut out = [[0u16; 16]; 4];
-        for (slot, acc) in out.iter_mut().zip([lo_even, lo_odd, hi_even, hi_odd]) {
+        for (slot, acc) in out.iter_mut().zip(accs) {
             _mm256_storeu_si256(slot.as_mut_ptr() as *mut __m256i, acc);
         }
         // Element e < 8 of an accumulator is byte pair e of the even coordinate's lane (rows
