@@ -10,7 +10,13 @@
 //! sum_j S(d_j^T r)^2` with `S` the soft threshold at `lambda1`, and `a_j = S(d_j^T r) / lambda2`.
 //! The dual is concave and piecewise quadratic; each Newton step solves one `m x m` system
 //! `(I + D_A D_A^T / lambda2) dr = grad` over the atoms `A` above the threshold, with an Armijo
-//! line search, and ends exactly once `A` settles (a few steps). Cyclic coordinate descent on
+//! line search, and ends exactly once `A` settles (a few steps). [`Dictionary::encode`] solves
+//! the rows in chains of 64 along a boustrophedon over their first two principal coordinates,
+//! each solve starting from its predecessor's optimal residual shifted by the change of signal,
+//! and keeps `D_A D_A^T` from one step and one row to the next, adding and removing only the
+//! atoms that enter or leave `A` (on SPH's curves: 7 instead of 11 Newton steps per row and a
+//! third of the Hessian work; `docs/benchmarks.md`). The chains are fixed, so the codes do not
+//! depend on the thread count. Cyclic coordinate descent on
 //! the Gram matrix `G = D^T D` (Friedman, Hastie & Tibshirani 2010, "covariance updates") needs
 //! hundreds of sweeps on a large, coherent dictionary (1024 atoms of smooth curves in 32
 //! dimensions: `examples/bench_sparse.rs`); it stays for `lambda2 = 0`, for warm starts and as
@@ -86,6 +92,7 @@ impl Default for DictParams {
     }
 }
 
+#[inline(always)]
 fn soft_threshold(z: f64, l: f64, positive: bool) -> f64 {
     if z > l {
         z - l
@@ -166,15 +173,49 @@ impl Dictionary {
         let k = self.len();
         let gram = std::sync::OnceLock::new();
         let atoms: Vec<f64> = self.atoms.data.iter().map(|&v| v as f64).collect();
+        let columns = transpose(&atoms, self.atoms.dim);
+        let order = similarity_order(x);
+        let chains: Vec<Vec<(usize, Vec<f64>)>> = order
+            .par_chunks(WARM_CHAIN)
+            .map(|chain| {
+                let mut solver =
+                    (p.lambda2 > 0.0).then(|| DualSolver::new(&atoms, &columns, self.atoms.dim, p));
+                let mut previous: Option<(Vec<f64>, Vec<f64>)> = None;
+                chain
+                    .iter()
+                    .map(|&i| {
+                        let y: Vec<f64> = x.row(i).iter().map(|&v| v as f64).collect();
+                        let start = previous.as_ref().map(|(py, pr)| {
+                            y.iter()
+                                .zip(py)
+                                .zip(pr)
+                                .map(|((a, b), c)| a - b + c)
+                                .collect()
+                        });
+                        let solved = solver.as_mut().and_then(|s| s.solve(&y, start));
+                        let a = match solved {
+                            Some((a, r)) => {
+                                previous = Some((y, r));
+                                a
+                            }
+                            None => {
+                                previous = None;
+                                let g = gram.get_or_init(|| self.gram());
+                                solve(g, &self.correlations(x.row(i)), p, None)
+                            }
+                        };
+                        (i, a)
+                    })
+                    .collect()
+            })
+            .collect();
         let mut out = Features::zeros(x.rows(), k);
-        out.data.par_chunks_mut(k).enumerate().for_each(|(i, o)| {
-            let y: Vec<f64> = x.row(i).iter().map(|&v| v as f64).collect();
-            let a = solve_dual(&atoms, &y, p).unwrap_or_else(|| {
-                let g = gram.get_or_init(|| self.gram());
-                solve(g, &self.correlations(x.row(i)), p, None)
-            });
-            o.iter_mut().zip(a).for_each(|(o, v)| *o = v as f32);
-        });
+        for (i, a) in chains.into_iter().flatten() {
+            out.row_mut(i)
+                .iter_mut()
+                .zip(a)
+                .for_each(|(o, v)| *o = v as f32);
+        }
         Ok(out)
     }
 
@@ -345,77 +386,276 @@ pub fn solve(g: &[f64], c: &[f64], p: &SparseParams, warm: Option<&[f64]>) -> Ve
 /// semismooth Newton on the dual (module doc); `None` when `lambda2 = 0` (no dual of this form)
 /// or Newton has not converged in 100 steps, for the caller to fall back on [`solve`].
 pub fn solve_dual(atoms: &[f64], y: &[f64], p: &SparseParams) -> Option<Vec<f64>> {
+    solve_dual_from(atoms, y, p, None).map(|(a, _)| a)
+}
+
+/// [`solve_dual`] from a starting residual `start` (zero code, `r = y`, when `None`),
+/// returning the code and the optimal residual `y - D a`, from which a similar signal's
+/// solve can start ([`Dictionary::encode`] chains them).
+pub fn solve_dual_from(
+    atoms: &[f64],
+    y: &[f64],
+    p: &SparseParams,
+    start: Option<Vec<f64>>,
+) -> Option<(Vec<f64>, Vec<f64>)> {
     let m = y.len();
     if p.lambda2 <= 0.0 || m == 0 || !atoms.len().is_multiple_of(m) {
         return None;
     }
+    let columns = transpose(atoms, m);
+    DualSolver::new(atoms, &columns, m, p).solve(y, start)
+}
+
+/// `atoms` (`k x m`, row-major) as `m x k`, so correlations are `m` vectorisable axpys.
+fn transpose(atoms: &[f64], m: usize) -> Vec<f64> {
     let k = atoms.len() / m;
-    let threshold = |z: f64| soft_threshold(z, p.lambda1, p.positive);
-    let correlate = |r: &[f64], z: &mut [f64]| {
-        for (zj, d) in z.iter_mut().zip(atoms.chunks_exact(m)) {
-            *zj = d.iter().zip(r).map(|(a, b)| a * b).sum();
+    let mut columns = vec![0.0; atoms.len()];
+    for (j, d) in atoms.chunks_exact(m).enumerate() {
+        for (u, &v) in d.iter().enumerate() {
+            columns[u * k + j] = v;
         }
-    };
-    let dual = |r: &[f64], z: &[f64]| -> f64 {
-        let lin: f64 = y.iter().zip(r).map(|(a, b)| a * b - 0.5 * b * b).sum();
-        lin - z.iter().map(|&v| threshold(v).powi(2)).sum::<f64>() / (2.0 * p.lambda2)
-    };
-    let scale = y.iter().fold(1.0f64, |s, v| s.max(v.abs()));
-    let mut r = y.to_vec();
-    let mut z = vec![0.0; k];
-    correlate(&r, &mut z);
-    let mut value = dual(&r, &z);
-    let mut h = vec![0.0f64; m * m];
-    let (mut trial_r, mut trial_z) = (vec![0.0; m], vec![0.0; k]);
-    for _ in 0..100 {
-        // Gradient y - r - D a(r) and Hessian I + D_A D_A^T / lambda2.
-        let mut grad: Vec<f64> = y.iter().zip(&r).map(|(a, b)| a - b).collect();
-        h.iter_mut().for_each(|v| *v = 0.0);
-        for (zj, d) in z.iter().zip(atoms.chunks_exact(m)) {
-            let s = threshold(*zj);
-            if s == 0.0 {
-                continue;
+    }
+    columns
+}
+
+/// The dual Newton solver and the state it keeps between the signals of one chain: the sum
+/// `D_A D_A^T / lambda2` over the last active set `A`, updated by the atoms that enter or leave
+/// `A` instead of rebuilt (a warm start changes few of them), and rebuilt after `4 k` updates
+/// to bound rounding drift. Only the Newton direction uses it; convergence is judged on the
+/// exact gradient.
+struct DualSolver<'a> {
+    atoms: &'a [f64],
+    columns: &'a [f64],
+    m: usize,
+    k: usize,
+    p: SparseParams,
+    active: Vec<bool>,
+    sum: Vec<f64>,
+    updates: usize,
+}
+
+impl<'a> DualSolver<'a> {
+    fn new(atoms: &'a [f64], columns: &'a [f64], m: usize, p: &SparseParams) -> Self {
+        let k = atoms.len() / m;
+        DualSolver {
+            atoms,
+            columns,
+            m,
+            k,
+            p: *p,
+            active: vec![false; k],
+            sum: vec![0.0; m * m],
+            updates: 0,
+        }
+    }
+
+    #[inline(always)]
+    fn threshold(&self, z: f64) -> f64 {
+        soft_threshold(z, self.p.lambda1, self.p.positive)
+    }
+
+    /// `z = D^T r`.
+    #[inline(always)]
+    fn correlate(&self, r: &[f64], z: &mut [f64]) {
+        z.iter_mut().for_each(|v| *v = 0.0);
+        for (&ru, col) in r.iter().zip(self.columns.chunks_exact(self.k)) {
+            z.iter_mut().zip(col).for_each(|(v, &c)| *v += ru * c);
+        }
+    }
+
+    /// Adds `sign d_j d_j^T / lambda2` to the lower triangle of the sum.
+    #[inline(always)]
+    fn update(&mut self, j: usize, sign: f64) {
+        let m = self.m;
+        let d = &self.atoms[j * m..(j + 1) * m];
+        for (u, &du) in d.iter().enumerate() {
+            let w = sign * du / self.p.lambda2;
+            for (hv, &dv) in self.sum[u * m..u * m + u + 1].iter_mut().zip(d) {
+                *hv += w * dv;
             }
-            let aj = s / p.lambda2;
-            grad.iter_mut().zip(d).for_each(|(g, dv)| *g -= aj * dv);
-            for (u, &du) in d.iter().enumerate() {
-                let w = du / p.lambda2;
-                for (hv, &dv) in h[u * m..u * m + u + 1].iter_mut().zip(d) {
-                    *hv += w * dv;
+        }
+    }
+
+    /// Brings the sum to the active set of correlations `z`.
+    #[inline(always)]
+    fn track_active(&mut self, z: &[f64]) {
+        if self.updates > 4 * self.k {
+            self.sum.iter_mut().for_each(|v| *v = 0.0);
+            self.active.iter_mut().for_each(|a| *a = false);
+            self.updates = 0;
+        }
+        for (j, &zj) in z.iter().enumerate() {
+            let on = self.threshold(zj) != 0.0;
+            if on != self.active[j] {
+                self.update(j, if on { 1.0 } else { -1.0 });
+                self.active[j] = on;
+                self.updates += 1;
+            }
+        }
+    }
+
+    #[inline(always)]
+    fn dual(&self, y: &[f64], r: &[f64], z: &[f64]) -> f64 {
+        let lin: f64 = y.iter().zip(r).map(|(a, b)| a * b - 0.5 * b * b).sum();
+        lin - z.iter().map(|&v| self.threshold(v).powi(2)).sum::<f64>() / (2.0 * self.p.lambda2)
+    }
+
+    /// The code of `y` and its residual, from `start` (`y` when `None`). On x86-64 with AVX2
+    /// the same code is compiled for 256-bit vectors (the loops are lane-independent and Rust
+    /// never fuses a multiply and an add, so the results are bit-identical).
+    fn solve(&mut self, y: &[f64], start: Option<Vec<f64>>) -> Option<(Vec<f64>, Vec<f64>)> {
+        #[cfg(target_arch = "x86_64")]
+        if std::is_x86_feature_detected!("avx2") {
+            // SAFETY: AVX2 was detected on this CPU just above.
+            return unsafe { self.solve_avx2(y, start) };
+        }
+        self.solve_inline(y, start)
+    }
+
+    /// [`DualSolver::solve`] compiled for AVX2.
+    ///
+    /// # Safety
+    /// The CPU must support AVX2.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn solve_avx2(
+        &mut self,
+        y: &[f64],
+        start: Option<Vec<f64>>,
+    ) -> Option<(Vec<f64>, Vec<f64>)> {
+        self.solve_inline(y, start)
+    }
+
+    #[inline(always)]
+    fn solve_inline(&mut self, y: &[f64], start: Option<Vec<f64>>) -> Option<(Vec<f64>, Vec<f64>)> {
+        let (m, k, lambda2) = (self.m, self.k, self.p.lambda2);
+        let scale = y.iter().fold(1.0f64, |s, v| s.max(v.abs()));
+        let mut r = match start {
+            Some(r) if r.len() == m && r.iter().all(|v| v.is_finite()) => r,
+            _ => y.to_vec(),
+        };
+        let mut z = vec![0.0; k];
+        self.correlate(&r, &mut z);
+        let mut value = self.dual(y, &r, &z);
+        let mut h = vec![0.0f64; m * m];
+        let (mut trial_r, mut trial_z) = (vec![0.0; m], vec![0.0; k]);
+        for _ in 0..100 {
+            // Gradient y - r - D a(r) and Hessian I + D_A D_A^T / lambda2.
+            let mut grad: Vec<f64> = y.iter().zip(&r).map(|(a, b)| a - b).collect();
+            for (zj, d) in z.iter().zip(self.atoms.chunks_exact(m)) {
+                let s = self.threshold(*zj);
+                if s != 0.0 {
+                    let aj = s / lambda2;
+                    grad.iter_mut().zip(d).for_each(|(g, dv)| *g -= aj * dv);
                 }
             }
-        }
-        if grad.iter().all(|g| g.abs() <= 1e-13 * scale) {
-            return Some(z.iter().map(|&v| threshold(v) / p.lambda2).collect());
-        }
-        for u in 0..m {
-            h[u * m + u] += 1.0;
-        }
-        let step = cholesky_solve(&mut h, &grad, m)?;
-        let slope: f64 = step.iter().zip(&grad).map(|(a, b)| a * b).sum();
-        let mut t = 1.0f64;
-        loop {
-            trial_r
-                .iter_mut()
-                .zip(&r)
-                .zip(&step)
-                .for_each(|((o, a), b)| *o = a + t * b);
-            correlate(&trial_r, &mut trial_z);
-            let v = dual(&trial_r, &trial_z);
-            if v >= value + 1e-4 * t * slope || t < 1e-10 {
-                value = v;
-                break;
+            if grad.iter().all(|g| g.abs() <= 1e-13 * scale) {
+                let code = z.iter().map(|&v| self.threshold(v) / lambda2).collect();
+                return Some((code, r));
             }
-            t *= 0.5;
+            self.track_active(&z);
+            h.copy_from_slice(&self.sum);
+            for u in 0..m {
+                h[u * m + u] += 1.0;
+            }
+            let step = cholesky_solve(&mut h, &grad, m)?;
+            let slope: f64 = step.iter().zip(&grad).map(|(a, b)| a * b).sum();
+            let mut t = 1.0f64;
+            loop {
+                trial_r
+                    .iter_mut()
+                    .zip(&r)
+                    .zip(&step)
+                    .for_each(|((o, a), b)| *o = a + t * b);
+                self.correlate(&trial_r, &mut trial_z);
+                let v = self.dual(y, &trial_r, &trial_z);
+                if v >= value + 1e-4 * t * slope || t < 1e-10 {
+                    value = v;
+                    break;
+                }
+                t *= 0.5;
+            }
+            std::mem::swap(&mut r, &mut trial_r);
+            std::mem::swap(&mut z, &mut trial_z);
         }
-        std::mem::swap(&mut r, &mut trial_r);
-        std::mem::swap(&mut z, &mut trial_z);
+        None
     }
-    None
+}
+
+/// Rows per warm-started chain in [`Dictionary::encode`]: fixed, so the codes do not depend on
+/// the number of threads.
+const WARM_CHAIN: usize = 64;
+
+/// The rows of `x` in an order where consecutive rows are alike, so that each solve can start
+/// from its predecessor's residual: sorted by the first principal coordinate into about
+/// `sqrt(n)` bands of equal count, each band by the second coordinate, alternating direction
+/// (a boustrophedon over the principal plane). Ties broken by the row index.
+fn similarity_order(x: &Features) -> Vec<usize> {
+    let (n, m) = (x.rows(), x.dim);
+    let mut order: Vec<usize> = (0..n).collect();
+    if n < 3 || m == 0 {
+        return order;
+    }
+    let mut mean = vec![0.0f64; m];
+    for i in 0..n {
+        mean.iter_mut()
+            .zip(x.row(i))
+            .for_each(|(a, &v)| *a += v as f64);
+    }
+    mean.iter_mut().for_each(|a| *a /= n as f64);
+    let mut cov = faer::Mat::<f64>::zeros(m, m);
+    let mut c = vec![0.0f64; m];
+    for i in 0..n {
+        c.iter_mut()
+            .zip(x.row(i))
+            .zip(&mean)
+            .for_each(|((c, &v), mu)| *c = v as f64 - mu);
+        for u in 0..m {
+            for w in 0..=u {
+                cov[(u, w)] += c[u] * c[w];
+            }
+        }
+    }
+    for u in 0..m {
+        for w in 0..u {
+            cov[(w, u)] = cov[(u, w)];
+        }
+    }
+    let Ok((values, vectors)) = crate::pca::sym_eigen(&cov, "warm-start order") else {
+        return order;
+    };
+    // Largest two eigenvalues (sym_eigen's order is not assumed).
+    let mut by_value: Vec<usize> = (0..values.len()).collect();
+    by_value.sort_by(|&a, &b| values[b].total_cmp(&values[a]).then(a.cmp(&b)));
+    let project = |i: usize, axis: usize| -> f64 {
+        let col = by_value.get(axis).copied().unwrap_or(0);
+        x.row(i)
+            .iter()
+            .zip(&mean)
+            .enumerate()
+            .map(|(u, (&v, mu))| (v as f64 - mu) * vectors[(u, col)])
+            .sum()
+    };
+    let first: Vec<f64> = (0..n).map(|i| project(i, 0)).collect();
+    let second: Vec<f64> = (0..n).map(|i| project(i, 1)).collect();
+    order.sort_by(|&a, &b| first[a].total_cmp(&first[b]).then(a.cmp(&b)));
+    let band = (n as f64).sqrt().ceil() as usize;
+    for (b, rows) in order.chunks_mut(band).enumerate() {
+        rows.sort_by(|&a, &c| {
+            let o = second[a].total_cmp(&second[c]).then(a.cmp(&c));
+            if b % 2 == 0 {
+                o
+            } else {
+                o.reverse()
+            }
+        });
+    }
+    order
 }
 
 /// Solves `H x = b` for a symmetric positive definite `m x m` matrix whose lower triangle is in
 /// `h` (row-major; overwritten by its Cholesky factor); `None` when a pivot is not positive.
+#[inline(always)]
 fn cholesky_solve(h: &mut [f64], b: &[f64], m: usize) -> Option<Vec<f64>> {
     for r in 0..m {
         for q in 0..=r {
@@ -591,6 +831,80 @@ mod tests {
             }));
         }
         Features::new(data, 32).unwrap()
+    }
+
+    #[test]
+    fn chained_warm_starts_give_each_row_its_cold_code_whatever_the_thread_count() {
+        // 300 rows: five chains, the rows reordered; a coherent dictionary, many active atoms.
+        let dict = Dictionary::new(smooth_curves(256, 5)).unwrap();
+        let atoms: Vec<f64> = dict.atoms.data.iter().map(|&v| v as f64).collect();
+        let x = smooth_curves(300, 6);
+        let p = SparseParams::default();
+        let pool = |threads| {
+            rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap()
+        };
+        let one = pool(1).install(|| dict.encode(&x, &p).unwrap());
+        let three = pool(3).install(|| dict.encode(&x, &p).unwrap());
+        assert_eq!(one.data, three.data, "codes depend on the thread count");
+        let mut active = 0;
+        for i in 0..x.rows() {
+            let y: Vec<f64> = x.row(i).iter().map(|&v| v as f64).collect();
+            let cold = solve_dual(&atoms, &y, &p).expect("converges");
+            for (j, (&a, &b)) in one.row(i).iter().zip(&cold).enumerate() {
+                assert!(
+                    (a as f64 - b).abs() < 1e-5 * (1.0 + b.abs()),
+                    "row {i} atom {j}: {a} vs {b}"
+                );
+            }
+            active += cold.iter().filter(|v| **v != 0.0).count();
+        }
+        assert!(
+            active > 300 * 5,
+            "too few active atoms to test the Hessian updates: {active}"
+        );
+    }
+
+    #[test]
+    fn the_avx2_build_of_the_solver_is_bit_identical_to_the_portable_one() {
+        let dict = Dictionary::new(smooth_curves(128, 7)).unwrap();
+        let atoms: Vec<f64> = dict.atoms.data.iter().map(|&v| v as f64).collect();
+        let columns = transpose(&atoms, 32);
+        let p = SparseParams::default();
+        let x = smooth_curves(20, 8);
+        let mut fast = DualSolver::new(&atoms, &columns, 32, &p);
+        let mut plain = DualSolver::new(&atoms, &columns, 32, &p);
+        for i in 0..x.rows() {
+            let y: Vec<f64> = x.row(i).iter().map(|&v| v as f64).collect();
+            let a = fast.solve(&y, None).expect("converges");
+            let b = plain.solve_inline(&y, None).expect("converges");
+            assert_eq!(a, b, "row {i}");
+        }
+    }
+
+    #[test]
+    fn similarity_order_is_a_permutation_that_keeps_neighbours_close() {
+        let x = smooth_curves(400, 9);
+        let order = similarity_order(&x);
+        let mut sorted = order.clone();
+        sorted.sort_unstable();
+        assert_eq!(sorted, (0..400).collect::<Vec<_>>());
+        let step = |a: usize, b: usize| -> f64 {
+            x.row(a)
+                .iter()
+                .zip(x.row(b))
+                .map(|(u, v)| ((u - v) as f64).powi(2))
+                .sum::<f64>()
+                .sqrt()
+        };
+        let chained: f64 = order.windows(2).map(|w| step(w[0], w[1])).sum();
+        let given: f64 = (1..400).map(|i| step(i - 1, i)).sum();
+        assert!(
+            chained < 0.3 * given,
+            "ordered path {chained} vs given order {given}"
+        );
     }
 
     #[test]
