@@ -192,7 +192,12 @@ impl Dictionary {
                                 .map(|((a, b), c)| a - b + c)
                                 .collect()
                         });
-                        let solved = solver.as_mut().and_then(|s| s.solve(&y, start));
+                        // A warm start that Newton cannot finish from is retried cold.
+                        let warm = start.is_some();
+                        let solved = solver.as_mut().and_then(|s| {
+                            s.solve(&y, start)
+                                .or_else(|| if warm { s.solve(&y, None) } else { None })
+                        });
                         let a = match solved {
                             Some((a, r)) => {
                                 previous = Some((y, r));
@@ -383,27 +388,18 @@ pub fn solve(g: &[f64], c: &[f64], p: &SparseParams, warm: Option<&[f64]>) -> Ve
 }
 
 /// The elastic-net code of `y` (length `m`) against the atoms (`k x m`, row-major) by
-/// semismooth Newton on the dual (module doc); `None` when `lambda2 = 0` (no dual of this form)
-/// or Newton has not converged in 100 steps, for the caller to fall back on [`solve`].
+/// semismooth Newton on the dual (module doc), from the zero code; `None` when `lambda2 = 0`
+/// (no dual of this form) or Newton has not converged in 100 steps, for the caller to fall back
+/// on [`solve`]. [`Dictionary::encode`] chains warm-started solves instead.
 pub fn solve_dual(atoms: &[f64], y: &[f64], p: &SparseParams) -> Option<Vec<f64>> {
-    solve_dual_from(atoms, y, p, None).map(|(a, _)| a)
-}
-
-/// [`solve_dual`] from a starting residual `start` (zero code, `r = y`, when `None`),
-/// returning the code and the optimal residual `y - D a`, from which a similar signal's
-/// solve can start ([`Dictionary::encode`] chains them).
-pub fn solve_dual_from(
-    atoms: &[f64],
-    y: &[f64],
-    p: &SparseParams,
-    start: Option<Vec<f64>>,
-) -> Option<(Vec<f64>, Vec<f64>)> {
     let m = y.len();
     if p.lambda2 <= 0.0 || m == 0 || !atoms.len().is_multiple_of(m) {
         return None;
     }
     let columns = transpose(atoms, m);
-    DualSolver::new(atoms, &columns, m, p).solve(y, start)
+    DualSolver::new(atoms, &columns, m, p)
+        .solve(y, None)
+        .map(|(a, _)| a)
 }
 
 /// `atoms` (`k x m`, row-major) as `m x k`, so correlations are `m` vectorisable axpys.
@@ -587,57 +583,24 @@ impl<'a> DualSolver<'a> {
 const WARM_CHAIN: usize = 64;
 
 /// The rows of `x` in an order where consecutive rows are alike, so that each solve can start
-/// from its predecessor's residual: sorted by the first principal coordinate into about
+/// from its predecessor's residual: sorted by the first principal coordinate ([`crate::pca::Pca`]) into about
 /// `sqrt(n)` bands of equal count, each band by the second coordinate, alternating direction
 /// (a boustrophedon over the principal plane). Ties broken by the row index.
 fn similarity_order(x: &Features) -> Vec<usize> {
     let (n, m) = (x.rows(), x.dim);
     let mut order: Vec<usize> = (0..n).collect();
-    if n < 3 || m == 0 {
+    if n < 3 || m < 2 {
         return order;
     }
-    let mut mean = vec![0.0f64; m];
-    for i in 0..n {
-        mean.iter_mut()
-            .zip(x.row(i))
-            .for_each(|(a, &v)| *a += v as f64);
-    }
-    mean.iter_mut().for_each(|a| *a /= n as f64);
-    let mut cov = faer::Mat::<f64>::zeros(m, m);
-    let mut c = vec![0.0f64; m];
-    for i in 0..n {
-        c.iter_mut()
-            .zip(x.row(i))
-            .zip(&mean)
-            .for_each(|((c, &v), mu)| *c = v as f64 - mu);
-        for u in 0..m {
-            for w in 0..=u {
-                cov[(u, w)] += c[u] * c[w];
-            }
-        }
-    }
-    for u in 0..m {
-        for w in 0..u {
-            cov[(w, u)] = cov[(u, w)];
-        }
-    }
-    let Ok((values, vectors)) = crate::pca::sym_eigen(&cov, "warm-start order") else {
+    let Ok(pca) = crate::pca::Pca::fit(x, 2, false) else {
         return order;
     };
-    // Largest two eigenvalues (sym_eigen's order is not assumed).
-    let mut by_value: Vec<usize> = (0..values.len()).collect();
-    by_value.sort_by(|&a, &b| values[b].total_cmp(&values[a]).then(a.cmp(&b)));
-    let project = |i: usize, axis: usize| -> f64 {
-        let col = by_value.get(axis).copied().unwrap_or(0);
-        x.row(i)
-            .iter()
-            .zip(&mean)
-            .enumerate()
-            .map(|(u, (&v, mu))| (v as f64 - mu) * vectors[(u, col)])
-            .sum()
-    };
-    let first: Vec<f64> = (0..n).map(|i| project(i, 0)).collect();
-    let second: Vec<f64> = (0..n).map(|i| project(i, 1)).collect();
+    let (first, second): (Vec<f32>, Vec<f32>) = (0..n)
+        .map(|i| {
+            let s = pca.transform_row(x.row(i));
+            (s[0], s[1])
+        })
+        .unzip();
     order.sort_by(|&a, &b| first[a].total_cmp(&first[b]).then(a.cmp(&b)));
     let band = (n as f64).sqrt().ceil() as usize;
     for (b, rows) in order.chunks_mut(band).enumerate() {

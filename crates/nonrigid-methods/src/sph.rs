@@ -637,7 +637,7 @@ impl Family for Sph {
             }
         }
         let fit_key = format!(
-            "sph-fit-v3;{p:?};seed={};db={}",
+            "sph-fit-v4;{p:?};seed={};db={}",
             ctx.seed,
             blake3::hash(shapes.hashes.join(",").as_bytes()).to_hex()
         );
