@@ -20,9 +20,11 @@
 //! 2. The grid covers the mesh's bounding box with a margin of `ceil(sigma_max / s) + 2` voxels:
 //!    a shifted sample outside that margin is farther than `sigma_max` from every inner voxel, so
 //!    it could not count anyway (and is dropped). Inner voxels: centres whose generalised winding
-//!    number `|w| > 1/2` ([`nonrigid_volume::winding`], card \[guess\] "ray parity or winding
-//!    number": the winding number, because ray parity breaks on small holes and flipped faces,
-//!    and the SHREC'15 data are meant to be watertight but real scans are not). A mesh that is not
+//!    number `|w| > 1/2` ([`nonrigid_volume::WindingNumbers`], card \[guess\] "ray parity or
+//!    winding number": the winding number, because ray parity breaks on small holes and flipped
+//!    faces, and the SHREC'15 data are meant to be watertight but real scans are not; for a
+//!    closed mesh it is computed exactly from signed ray crossings, fast even when noise puts
+//!    most voxels near the surface). A mesh that is not
 //!    closed is still described; its description carries a warning with the number of boundary
 //!    edges, so the track's notes say how many shapes were not watertight.
 //! 3. Surface samples [guess, settled as the card suggests]: every triangle is split into `n^2`
@@ -66,7 +68,7 @@ use nonrigid_mesh::topology::Topology;
 use nonrigid_mesh::trimesh::{norm, sub};
 use nonrigid_mesh::TriMesh;
 use nonrigid_volume::ball::{Ball, RowPrefix};
-use nonrigid_volume::{enclosed_volume, is_inside, VoxelGrid, WindingNumberTree};
+use nonrigid_volume::{enclosed_volume, is_inside, VoxelGrid, WindingNumbers};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::f64::consts::PI;
@@ -264,12 +266,12 @@ pub fn mapt_field(
     }
     let sigma_max = radii.iter().fold(0.0f64, |m, &r| m.max(sigma_ratio * r));
     let margin = (sigma_max / side).ceil() as usize + 2;
-    let tree = WindingNumberTree::new(mesh).map_err(failed)?;
+    let winding = WindingNumbers::new(mesh).map_err(failed)?;
     let (lo, hi) = mesh
         .bounding_box()
         .ok_or_else(|| MethodError::Failed("the mesh has no vertices".into()))?;
     let mut grid = VoxelGrid::covering(lo, hi, side, margin).map_err(failed)?;
-    tree.fill_grid(&mut grid);
+    winding.fill_grid(&mut grid).map_err(failed)?;
     let inner: Vec<usize> = (0..grid.len())
         .filter(|&i| is_inside(grid.values[i]))
         .collect();

@@ -8,8 +8,9 @@
 //! over the holes), so `o` is the mean vertex, which keeps those cones small for small holes. The
 //! sign says the orientation: negative when the faces point inward.
 
+use crate::crossings::WindingNumbers;
 use crate::grid::VoxelGrid;
-use crate::winding::{is_inside, WindingNumberTree};
+use crate::winding::is_inside;
 use crate::VolumeError;
 use nonrigid_mesh::trimesh::{cross, dot, sub};
 use nonrigid_mesh::TriMesh;
@@ -39,10 +40,10 @@ pub fn enclosed_volume(mesh: &TriMesh) -> f64 {
 /// The winding numbers of `mesh` at the centres of a grid of voxel side `side` covering its
 /// bounding box with `margin` voxels to spare on every side.
 pub fn winding_grid(mesh: &TriMesh, side: f64, margin: usize) -> Result<VoxelGrid, VolumeError> {
-    let tree = WindingNumberTree::new(mesh)?;
+    let winding = WindingNumbers::new(mesh)?;
     let (lo, hi) = mesh.bounding_box().ok_or(VolumeError::NoFaces)?;
     let mut grid = VoxelGrid::covering(lo, hi, side, margin)?;
-    tree.fill_grid(&mut grid);
+    winding.fill_grid(&mut grid)?;
     Ok(grid)
 }
 

@@ -16,6 +16,7 @@
 //! ```
 
 pub mod ball;
+pub mod crossings;
 pub mod enclosed;
 pub mod error;
 pub mod grid;
@@ -25,6 +26,7 @@ pub mod watertight;
 pub mod winding;
 
 pub use ball::{ball_sums_at, Ball, RowPrefix};
+pub use crossings::{is_closed, ClosedSurface, WindingNumbers};
 pub use enclosed::{enclosed_volume, inside_volume, winding_grid};
 pub use error::VolumeError;
 pub use grid::VoxelGrid;

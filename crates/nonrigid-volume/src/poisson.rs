@@ -4,7 +4,8 @@
 //! `shared/methods/cards.md`).
 //!
 //! **Lattice** ([`InteriorLattice`]). The interior cells are the voxels whose centre has a
-//! generalised winding number `|w| > 1/2` ([`crate::winding`]); every other voxel, and every
+//! generalised winding number `|w| > 1/2` ([`crate::crossings::WindingNumbers`]: exact
+//! crossings for a closed mesh, the hierarchy otherwise); every other voxel, and every
 //! position outside the grid, is exterior. [`interior_lattice`] picks the voxel side so that the
 //! interior holds about a target number of cells ("a fixed volume of 250,000 voxels", read as the
 //! card does: the shape is scaled, not the grid): the side `cbrt(V / target)` from the enclosed
@@ -41,9 +42,10 @@
 //! Hand-written: the operator is a stencil on an irregular cell set, and a general sparse
 //! library (faer) would store the matrix explicitly and work in `f64`.
 
+use crate::crossings::WindingNumbers;
 use crate::enclosed::enclosed_volume;
 use crate::grid::VoxelGrid;
-use crate::winding::{is_inside, WindingNumberTree};
+use crate::winding::is_inside;
 use crate::VolumeError;
 use nonrigid_mesh::TriMesh;
 use rayon::prelude::*;
@@ -53,7 +55,7 @@ use rayon::prelude::*;
 const CHUNK: usize = 4096;
 
 /// Edge of the voxel blocks the lattice's winding-number grid is filled from
-/// ([`WindingNumberTree::fill_grid_in_blocks`]).
+/// ([`crate::WindingNumberTree::fill_grid_in_blocks`]) when the mesh is open.
 pub const LATTICE_BLOCK: usize = 16;
 
 /// The most voxelisations [`interior_lattice`] tries before keeping the nearest to the target.
@@ -202,7 +204,7 @@ pub fn interior_lattice(
             "the lattice tolerance {tolerance} is not a finite number >= 0"
         )));
     }
-    let tree = WindingNumberTree::new(mesh)?;
+    let winding = WindingNumbers::new(mesh)?;
     let (lo, hi) = mesh.bounding_box().ok_or(VolumeError::NoFaces)?;
     let volume = enclosed_volume(mesh);
     let extent = (0..3).map(|a| hi[a] - lo[a]).fold(0.0f64, f64::max);
@@ -215,7 +217,7 @@ pub fn interior_lattice(
     let mut attempts = Vec::new();
     for _ in 0..MAX_LATTICE_ATTEMPTS {
         let mut grid = VoxelGrid::covering(lo, hi, side, 1)?;
-        tree.fill_grid_in_blocks(&mut grid, LATTICE_BLOCK);
+        winding.fill_grid_in_blocks(&mut grid, LATTICE_BLOCK)?;
         let count = grid.values.iter().filter(|&&w| is_inside(w)).count();
         attempts.push(count);
         let miss = |c: usize| (c as f64 / target as f64 - 1.0).abs();
@@ -791,7 +793,7 @@ mod tests {
     #[test]
     fn large_blocks_classify_as_the_default_fill() {
         let mesh = torus(1.0, 0.35, 48, 24);
-        let tree = WindingNumberTree::new(&mesh).unwrap();
+        let tree = crate::WindingNumberTree::new(&mesh).unwrap();
         let (lo, hi) = mesh.bounding_box().unwrap();
         let mut a = VoxelGrid::covering(lo, hi, 0.04, 1).unwrap();
         let mut b = a.clone();
