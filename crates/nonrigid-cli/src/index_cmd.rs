@@ -14,7 +14,7 @@ pub enum AnnKindArg {
     /// The navigable small-world graph.
     Hnsw,
 }
-use nonrigid_track::{IndexBuildOptions, OperatorChoice, RunSelection, TrackError};
+use nonrigid_track::{IndexBuildOptions, OperatorPolicy, RunSelection, TrackError};
 use std::path::PathBuf;
 
 /// `nonrigid index` subcommands.
@@ -48,11 +48,12 @@ pub struct BuildArgs {
     /// Seed of every random step.
     #[arg(long, default_value_t = 0)]
     seed: u64,
-    /// Laplace-Beltrami operator of the spectral runs: `auto` (cotangent, the robust intrinsic
-    /// Delaunay one only where a triangle makes the cotangent one unsafe) or
-    /// `intrinsic-delaunay` (the robust intrinsic Delaunay one on every mesh).
-    #[arg(long, default_value = "auto", value_parser = operator_parser())]
-    operator: OperatorChoice,
+    /// Laplace-Beltrami operator of the spectral runs: `default` (each run's own: intrinsic
+    /// Delaunay for SNU, CompactBoFHKS and FVF, `auto` for the others), `auto` (cotangent, the
+    /// robust intrinsic Delaunay one only where a triangle makes the cotangent one unsafe) or
+    /// `intrinsic-delaunay` (the robust intrinsic Delaunay one on every mesh), for every run.
+    #[arg(long, default_value = "default", value_parser = operator_parser())]
+    operator: OperatorPolicy,
     /// Worker threads (default: one per core).
     #[arg(long)]
     jobs: Option<usize>,

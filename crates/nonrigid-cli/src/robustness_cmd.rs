@@ -21,7 +21,7 @@ use crate::track_cmd::operator_parser;
 use nonrigid_eval::plots::{lines_svg, write_lines_png, LineChart};
 use nonrigid_eval::Averaging;
 use nonrigid_mesh::perturb::{Perturbation, DEFAULT_HOLE_AREA};
-use nonrigid_track::{OperatorChoice, RunSelection, TrackOptions};
+use nonrigid_track::{OperatorPolicy, RunSelection, TrackOptions};
 use serde::Serialize;
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
@@ -51,11 +51,12 @@ pub struct RobustnessArgs {
     /// Seed of every random step (perturbations and runs).
     #[arg(long, default_value_t = 0)]
     seed: u64,
-    /// Laplace-Beltrami operator of the spectral runs: `auto` (cotangent, the robust intrinsic
-    /// Delaunay one only where a triangle makes the cotangent one unsafe) or
-    /// `intrinsic-delaunay` (the robust intrinsic Delaunay one on every mesh).
-    #[arg(long, default_value = "auto", value_parser = operator_parser())]
-    operator: OperatorChoice,
+    /// Laplace-Beltrami operator of the spectral runs: `default` (each run's own: intrinsic
+    /// Delaunay for SNU, CompactBoFHKS and FVF, `auto` for the others), `auto` (cotangent, the
+    /// robust intrinsic Delaunay one only where a triangle makes the cotangent one unsafe) or
+    /// `intrinsic-delaunay` (the robust intrinsic Delaunay one on every mesh), for every run.
+    #[arg(long, default_value = "default", value_parser = operator_parser())]
+    operator: OperatorPolicy,
     /// Worker threads (default: one per core).
     #[arg(long)]
     jobs: Option<usize>,

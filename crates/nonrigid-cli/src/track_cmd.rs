@@ -3,7 +3,7 @@
 use crate::error::bad_input;
 use nonrigid_mesh::cache::DiskCache;
 use nonrigid_methods::registry;
-use nonrigid_track::{OperatorChoice, RunSelection, TrackError, TrackOptions};
+use nonrigid_track::{OperatorPolicy, RunSelection, TrackError, TrackOptions};
 use std::path::PathBuf;
 
 /// Arguments of `nonrigid runs`.
@@ -56,18 +56,20 @@ pub struct TrackArgs {
     /// Voxels along the longest side for --watertight.
     #[arg(long, default_value_t = nonrigid_volume::watertight::DEFAULT_RESOLUTION)]
     watertight_resolution: usize,
-    /// Laplace-Beltrami operator of the spectral runs: `auto` (cotangent, the robust intrinsic
-    /// Delaunay one only where a triangle makes the cotangent one unsafe) or
-    /// `intrinsic-delaunay` (the robust intrinsic Delaunay one on every mesh).
-    #[arg(long, default_value = "auto", value_parser = operator_parser())]
-    operator: OperatorChoice,
+    /// Laplace-Beltrami operator of the spectral runs: `default` (each run's own: intrinsic
+    /// Delaunay for SNU, CompactBoFHKS and FVF, `auto` for the others), `auto` (cotangent, the
+    /// robust intrinsic Delaunay one only where a triangle makes the cotangent one unsafe) or
+    /// `intrinsic-delaunay` (the robust intrinsic Delaunay one on every mesh), for every run.
+    #[arg(long, default_value = "default", value_parser = operator_parser())]
+    operator: OperatorPolicy,
 }
 
-/// The `--operator` values (`auto`, `intrinsic-delaunay`); clap lists them on a bad value.
-pub(crate) fn operator_parser() -> impl clap::builder::TypedValueParser<Value = OperatorChoice> {
+/// The `--operator` values (`default`, `auto`, `intrinsic-delaunay`); clap lists them on a bad
+/// value.
+pub(crate) fn operator_parser() -> impl clap::builder::TypedValueParser<Value = OperatorPolicy> {
     use clap::builder::TypedValueParser;
-    clap::builder::PossibleValuesParser::new(OperatorChoice::ALL.map(OperatorChoice::name))
-        .try_map(|s| s.parse::<OperatorChoice>())
+    clap::builder::PossibleValuesParser::new(OperatorPolicy::ALL.map(OperatorPolicy::name))
+        .try_map(|s| s.parse::<OperatorPolicy>())
 }
 
 /// Arguments of `nonrigid describe`.
@@ -92,11 +94,12 @@ pub struct DescribeArgs {
     /// Seed of every random step.
     #[arg(long, default_value_t = 0)]
     seed: u64,
-    /// Laplace-Beltrami operator of the spectral runs: `auto` (cotangent, the robust intrinsic
-    /// Delaunay one only where a triangle makes the cotangent one unsafe) or
-    /// `intrinsic-delaunay` (the robust intrinsic Delaunay one on every mesh).
-    #[arg(long, default_value = "auto", value_parser = operator_parser())]
-    operator: OperatorChoice,
+    /// Laplace-Beltrami operator of the spectral runs: `default` (each run's own: intrinsic
+    /// Delaunay for SNU, CompactBoFHKS and FVF, `auto` for the others), `auto` (cotangent, the
+    /// robust intrinsic Delaunay one only where a triangle makes the cotangent one unsafe) or
+    /// `intrinsic-delaunay` (the robust intrinsic Delaunay one on every mesh), for every run.
+    #[arg(long, default_value = "default", value_parser = operator_parser())]
+    operator: OperatorPolicy,
     /// No progress bars.
     #[arg(long)]
     quiet: bool,
@@ -124,11 +127,12 @@ pub struct MatrixArgs {
     /// Seed of every random step.
     #[arg(long, default_value_t = 0)]
     seed: u64,
-    /// Laplace-Beltrami operator of the spectral runs: `auto` (cotangent, the robust intrinsic
-    /// Delaunay one only where a triangle makes the cotangent one unsafe) or
-    /// `intrinsic-delaunay` (the robust intrinsic Delaunay one on every mesh).
-    #[arg(long, default_value = "auto", value_parser = operator_parser())]
-    operator: OperatorChoice,
+    /// Laplace-Beltrami operator of the spectral runs: `default` (each run's own: intrinsic
+    /// Delaunay for SNU, CompactBoFHKS and FVF, `auto` for the others), `auto` (cotangent, the
+    /// robust intrinsic Delaunay one only where a triangle makes the cotangent one unsafe) or
+    /// `intrinsic-delaunay` (the robust intrinsic Delaunay one on every mesh), for every run.
+    #[arg(long, default_value = "default", value_parser = operator_parser())]
+    operator: OperatorPolicy,
     /// No progress bars.
     #[arg(long)]
     quiet: bool,
@@ -256,7 +260,8 @@ pub fn run_describe(a: DescribeArgs) -> anyhow::Result<()> {
                 seed: a.seed,
                 progress: &nonrigid_methods::family::NoProgress,
                 reference: None,
-                operator: a.operator,
+                // EDBCF uses no Laplace-Beltrami operator.
+                operator: Default::default(),
             };
             let (stress, converged) =
                 nonrigid_methods::edbcf::stress_trace(&m, &m.content_hash(), &a.run, &ctx)

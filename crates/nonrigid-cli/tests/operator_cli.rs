@@ -1,5 +1,6 @@
 //! `--operator` through the binary: `intrinsic-delaunay` changes a spectral run's matrix on
-//! meshes with non-Delaunay edges, `auto` is the default, and a bad value is a clear error.
+//! meshes with non-Delaunay edges, `default` (the default) gives each run its own operator
+//! (`auto` for ShapeDNA, intrinsic Delaunay for FVF), and a bad value is a clear error.
 
 use nonrigid_mesh::primitives::grid;
 use std::path::Path;
@@ -32,8 +33,13 @@ fn write_db(dir: &Path) {
 
 /// The ShapeDNA matrix of `db` with `extra` arguments.
 fn shape_dna(db: &Path, out: &Path, extra: &[&str]) -> String {
+    run_matrix("ShapeDNA", db, out, extra)
+}
+
+/// The matrix of `run` on `db` with `extra` arguments.
+fn run_matrix(run: &str, db: &Path, out: &Path, extra: &[&str]) -> String {
     let o = nonrigid()
-        .args(["matrix", "--run", "ShapeDNA", "--quiet", "--db"])
+        .args(["matrix", "--run", run, "--quiet", "--db"])
         .arg(db)
         .arg("--out")
         .arg(out)
@@ -64,6 +70,25 @@ fn matrix_follows_the_operator() {
     assert_ne!(auto, id);
     assert_eq!(id.lines().count(), 4);
     assert!(id.lines().all(|l| l.split_whitespace().count() == 4));
+    // FVF's own operator is intrinsic Delaunay.
+    let fvf: Vec<String> = [
+        &[][..],
+        &["--operator", "intrinsic-delaunay"],
+        &["--operator", "auto"],
+    ]
+    .iter()
+    .enumerate()
+    .map(|(i, extra)| {
+        run_matrix(
+            "FVF-HKS",
+            db.path(),
+            &out.path().join(format!("fvf{i}.matrix")),
+            extra,
+        )
+    })
+    .collect();
+    assert_eq!(fvf[0], fvf[1]);
+    assert_ne!(fvf[0], fvf[2]);
 }
 
 #[test]

@@ -29,7 +29,7 @@ pub mod store;
 
 use manifest::{FamilyEntry, Manifest, RunEntry, ShapeEntry, Shard, FORMAT, FORMAT_VERSION};
 use nonrigid_mesh::{cache::DiskCache, TriMesh};
-use nonrigid_methods::family::{one_shape_per_thread, NoProgress, OperatorChoice};
+use nonrigid_methods::family::{one_shape_per_thread, NoProgress, OperatorChoice, OperatorPolicy};
 use nonrigid_methods::{Context, Description, Family, MethodError, Model, Progress, ShapeSet};
 use search::{Ann, AnnKind, AnnParams, Hit};
 use std::path::{Path, PathBuf};
@@ -148,8 +148,8 @@ impl AnnChoice {
 pub struct WriteOptions {
     /// Seed of the fits (recorded; describing uses it).
     pub seed: u64,
-    /// Operator policy of the spectral fits (recorded; describing uses it).
-    pub operator: OperatorChoice,
+    /// Operator policy of the spectral fits (recorded; describing uses each model's operator).
+    pub operator: OperatorPolicy,
     /// The database, as given (recorded).
     pub source: Option<String>,
     /// A track report made alongside (recorded, linked by the service).
@@ -173,12 +173,14 @@ pub struct Fitted<'f> {
 }
 
 /// Fits every family of `plan` on `shapes` and describes the shapes at positions `rows`
-/// (every shape when `None`); the track and [`build`] share this path.
+/// (every shape when `None`), each family in `ctx` with its operator under `operator`; the
+/// track and [`build`] share this path.
 pub fn fit_and_describe<'f>(
     plan: &'f [(Box<dyn Family>, Vec<&'static str>)],
     shapes: &ShapeSet,
     rows: Option<&[usize]>,
     ctx: &Context,
+    operator: OperatorPolicy,
 ) -> Result<Vec<Fitted<'f>>, IndexError> {
     let subset = rows.map(|r| {
         let meshes = r.iter().map(|&i| shapes.meshes[i].clone()).collect();
@@ -188,6 +190,7 @@ pub fn fit_and_describe<'f>(
     plan.iter()
         .map(|(family, wanted)| {
             let f: &dyn Family = family.as_ref();
+            let ctx = &operator.context_for(ctx, f);
             let model = f.fit(shapes, wanted, ctx).map_err(method(f.id()))?;
             let described = f
                 .describe_all(&model, subset.as_ref().unwrap_or(shapes), ctx)
@@ -486,9 +489,16 @@ pub fn build(
         seed: opts.write.seed,
         progress: opts.progress,
         reference: opts.reference,
-        operator: opts.write.operator,
+        // Set per family by `fit_and_describe`.
+        operator: OperatorChoice::Auto,
     };
-    let fitted = fit_and_describe(plan, shapes, shard.map(|_| ids.as_slice()), &ctx)?;
+    let fitted = fit_and_describe(
+        plan,
+        shapes,
+        shard.map(|_| ids.as_slice()),
+        &ctx,
+        opts.write.operator,
+    )?;
     let sub_sources: Vec<Source> = ids.iter().map(|&i| sources[i].clone()).collect();
     let sub_shapes = ShapeSet {
         meshes: ids.iter().map(|&i| shapes.meshes[i].clone()).collect(),
@@ -583,15 +593,17 @@ impl Index {
             let bytes = std::fs::read(&path).map_err(|e| IndexError::io(&path, e))?;
             let model = Model::from_bytes(slot.as_ref(), &bytes)
                 .map_err(|e| IndexError::Format(format!("{}: {e}", path.display())))?;
-            // Queries are described with the manifest's operator: a model fitted with another
-            // would compare descriptors of two different operators.
-            if model.header.operator != manifest.operator {
+            // Queries are described with the model's operator, which must be the one the
+            // manifest's policy gives its family.
+            let expected = manifest.operator.resolve(slot.as_ref());
+            if model.header.operator != expected {
                 return Err(IndexError::Format(format!(
-                    "{}: the {} model was fitted with operator {}, the index records {}",
+                    "{}: the {} model was fitted with operator {}, the index's policy {} gives {}",
                     path.display(),
                     fe.id,
                     model.header.operator,
-                    manifest.operator
+                    manifest.operator,
+                    expected
                 )));
             }
             families.push(slot);
@@ -709,15 +721,15 @@ impl Index {
         Ok(self.anns[k].get_or_init(|| a).as_ref())
     }
 
-    /// A context for describing with the index's models: the index's seed and operator policy,
-    /// no cache (nothing is written anywhere), no progress.
-    fn context<'c>(&self, cache: &'c DiskCache) -> Context<'c> {
+    /// A context for describing with the model of family `f`: the index's seed and the model's
+    /// operator, no cache (nothing is written anywhere), no progress.
+    fn context<'c>(&self, cache: &'c DiskCache, f: usize) -> Context<'c> {
         Context {
             cache,
             seed: self.manifest.seed,
             progress: &NoProgress,
             reference: None,
-            operator: self.manifest.operator,
+            operator: self.models[f].header.operator,
         }
     }
 
@@ -728,7 +740,7 @@ impl Index {
         meshes: &[TriMesh],
     ) -> Result<Vec<Description>, IndexError> {
         let cache = DiskCache::disabled();
-        let ctx = self.context(&cache);
+        let ctx = self.context(&cache, f);
         let fam = self.families[f].as_ref();
         let model = &self.models[f];
         one_shape_per_thread(meshes.len(), |i| {
@@ -933,9 +945,10 @@ impl Index {
             seed: self.manifest.seed,
             progress,
             reference: None,
-            operator: self.manifest.operator,
+            // Set per family by `fit_and_describe`.
+            operator: OperatorChoice::Auto,
         };
-        let fitted = fit_and_describe(&plan, &shapes, None, &ctx)?;
+        let fitted = fit_and_describe(&plan, &shapes, None, &ctx, self.manifest.operator)?;
         let ids: Vec<usize> = (0..shapes.len()).collect();
         let opts = WriteOptions {
             seed: self.manifest.seed,

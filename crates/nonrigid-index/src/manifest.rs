@@ -103,13 +103,11 @@ pub struct Manifest {
     pub nonrigid_version: String,
     /// The seed of every random step of the fits and of describing.
     pub seed: u64,
-    /// The Laplace-Beltrami operator policy of the fits and of describing (absent, and read as
-    /// `auto`, in indexes built with the automatic choice, as all were before it existed).
-    #[serde(
-        default,
-        skip_serializing_if = "nonrigid_methods::family::OperatorChoice::is_auto"
-    )]
-    pub operator: nonrigid_methods::family::OperatorChoice,
+    /// Which Laplace-Beltrami operator each family was fitted with and describes with
+    /// (`default`: each family's own; absent, and read as `auto` everywhere, in indexes built
+    /// before per-run defaults existed).
+    #[serde(default = "nonrigid_methods::family::OperatorPolicy::legacy")]
+    pub operator: nonrigid_methods::family::OperatorPolicy,
     /// The database the index was built from, as given.
     pub source: Option<String>,
     /// The track report made alongside, if any (relative to the index or absolute).

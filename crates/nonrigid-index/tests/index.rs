@@ -161,7 +161,8 @@ fn build_reopen_search_add_refit() {
     // The descriptors on disk are the track's: fit + describe_all of the same families.
     let ctx = nonrigid_methods::Context::plain(&cache, 3);
     let plan = plan();
-    let fitted = nonrigid_index::fit_and_describe(&plan, &shapes, None, &ctx).unwrap();
+    let fitted =
+        nonrigid_index::fit_and_describe(&plan, &shapes, None, &ctx, Default::default()).unwrap();
     let index = Index::open_with(&dir, families()).unwrap();
     assert_eq!(index.len(), 9);
     assert_eq!(

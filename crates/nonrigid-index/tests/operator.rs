@@ -5,7 +5,7 @@ use nonrigid_index::{build, AnnChoice, BuildOptions, Index, Source, WriteOptions
 use nonrigid_mesh::cache::DiskCache;
 use nonrigid_mesh::primitives::grid;
 use nonrigid_methods::baselines::ShapeDna;
-use nonrigid_methods::family::{NoProgress, OperatorChoice};
+use nonrigid_methods::family::{NoProgress, OperatorChoice, OperatorPolicy};
 use nonrigid_methods::{Family, ShapeSet};
 
 #[test]
@@ -34,8 +34,13 @@ fn the_index_keeps_its_operator() {
     let cache = DiskCache::disabled();
     let mut rows = Vec::new();
     for (name, operator) in [
-        ("auto", OperatorChoice::Auto),
-        ("id", OperatorChoice::IntrinsicDelaunay),
+        ("auto", OperatorPolicy::Every(OperatorChoice::Auto)),
+        (
+            "id",
+            OperatorPolicy::Every(OperatorChoice::IntrinsicDelaunay),
+        ),
+        // ShapeDNA's own operator is the automatic one.
+        ("default", OperatorPolicy::RunDefault),
     ] {
         let dir = work.path().join(name);
         let opts = BuildOptions {
@@ -52,15 +57,9 @@ fn the_index_keeps_its_operator() {
         let m = build(&dir, &sources, &shapes, &plan, &opts).unwrap();
         assert_eq!(m.operator, operator);
         let json = std::fs::read_to_string(dir.join("manifest.json")).unwrap();
-        // An automatic index's manifest is the one from before the field existed.
-        assert_eq!(
-            json.contains("\"operator\": \"intrinsic-delaunay\""),
-            operator == OperatorChoice::IntrinsicDelaunay,
+        assert!(
+            json.contains(&format!("\"operator\": \"{}\"", operator.name())),
             "{json}"
-        );
-        assert_eq!(
-            json.contains("\"operator\""),
-            operator != OperatorChoice::Auto
         );
         // A query is described with the index's operator: a member comes back as stored.
         let index = Index::open(&dir).unwrap();
@@ -70,7 +69,9 @@ fn the_index_keeps_its_operator() {
         rows.push(stored);
     }
     assert_ne!(rows[0], rows[1]);
-    // A manifest that says auto over a model fitted with intrinsic Delaunay is refused.
+    assert_eq!(rows[0], rows[2]);
+    // A manifest without the field (as before per-run defaults) reads as `auto` everywhere, so
+    // over a model fitted with intrinsic Delaunay it is refused.
     let dir = work.path().join("id");
     let path = dir.join("manifest.json");
     let json = std::fs::read_to_string(&path).unwrap();
@@ -85,7 +86,7 @@ fn the_index_keeps_its_operator() {
         .expect("mismatch refused")
         .to_string();
     assert!(
-        err.contains("operator intrinsic-delaunay") && err.contains("records auto"),
+        err.contains("operator intrinsic-delaunay") && err.contains("policy auto gives auto"),
         "{err}"
     );
 }

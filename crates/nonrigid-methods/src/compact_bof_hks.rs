@@ -274,6 +274,12 @@ impl Family for CompactBofHks {
         &RUNS
     }
 
+    /// The intrinsic Delaunay operator: its HKS raised FT by up to 0.09 at 250 vertices and on
+    /// most decimated meshes, equal or better on clean ones (`docs/benchmarks.md`).
+    fn default_operator(&self) -> crate::family::OperatorChoice {
+        crate::family::OperatorChoice::IntrinsicDelaunay
+    }
+
     fn params(&self) -> String {
         let p = &self.params;
         format!(

@@ -2,8 +2,11 @@
 //! database-level **fit** (codebooks, GMMs, PCA, vocabularies, reference weights: a versioned,
 //! serialisable [`Model`]) and a per-mesh **describe** that turns any mesh, in the database or
 //! not, into one descriptor per run; the run's dissimilarity compares descriptors. A
-//! [`Context`] carries the disk cache, the seed, the Laplace-Beltrami operator policy of the
-//! spectral families ([`OperatorChoice`]) and progress reporting.
+//! [`Context`] carries the disk cache, the seed, the Laplace-Beltrami operator of the spectral
+//! families ([`OperatorChoice`]) and progress reporting. Which operator a family gets is an
+//! [`OperatorPolicy`]: by default each family's own [`Family::default_operator`], the one measured
+//! to serve its runs better on decimated and coarse meshes (`docs/benchmarks.md`, "Which Laplacian
+//! for which run"), or one operator for every family.
 //!
 //! [`Family::compute`] is fit + describe-all, the batch job of the track. A family whose
 //! in-sample descriptors come from a transductive step (SV-LSF_kpca50's kernel PCA scores of the
@@ -19,6 +22,94 @@ use std::any::Any;
 use std::sync::Arc;
 
 pub use nonrigid_spectral::OperatorChoice;
+
+/// Which Laplace-Beltrami operator each family's [`Context`] gets.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default, Serialize, Deserialize)]
+#[serde(into = "String", try_from = "String")]
+pub enum OperatorPolicy {
+    /// Each family's [`Family::default_operator`].
+    #[default]
+    RunDefault,
+    /// The same operator for every family.
+    Every(OperatorChoice),
+}
+
+impl OperatorPolicy {
+    /// Every policy, in the order the command line lists them.
+    pub const ALL: [OperatorPolicy; 3] = [
+        OperatorPolicy::RunDefault,
+        OperatorPolicy::Every(OperatorChoice::Auto),
+        OperatorPolicy::Every(OperatorChoice::IntrinsicDelaunay),
+    ];
+
+    /// The policy of indexes and models written before per-run defaults existed: the automatic
+    /// (cotangent) operator everywhere.
+    pub fn legacy() -> Self {
+        OperatorPolicy::Every(OperatorChoice::Auto)
+    }
+
+    /// The stable name used on the command line and in index manifests: `default`, or the
+    /// operator's [`OperatorChoice::name`].
+    pub fn name(self) -> &'static str {
+        match self {
+            OperatorPolicy::RunDefault => "default",
+            OperatorPolicy::Every(choice) => choice.name(),
+        }
+    }
+
+    /// The operator `family` works with under this policy.
+    pub fn resolve(self, family: &dyn Family) -> OperatorChoice {
+        match self {
+            OperatorPolicy::RunDefault => family.default_operator(),
+            OperatorPolicy::Every(choice) => choice,
+        }
+    }
+
+    /// `ctx` with the operator of `family` under this policy.
+    pub fn context_for<'a>(self, ctx: &Context<'a>, family: &dyn Family) -> Context<'a> {
+        Context {
+            operator: self.resolve(family),
+            ..*ctx
+        }
+    }
+}
+
+impl std::fmt::Display for OperatorPolicy {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl std::str::FromStr for OperatorPolicy {
+    type Err = String;
+
+    /// Parses [`OperatorPolicy::name`]; anything else is an error listing the policies.
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        OperatorPolicy::ALL
+            .into_iter()
+            .find(|p| p.name() == s)
+            .ok_or_else(|| {
+                format!(
+                    "unknown operator {s:?}: expected one of {}",
+                    OperatorPolicy::ALL.map(OperatorPolicy::name).join(", ")
+                )
+            })
+    }
+}
+
+impl From<OperatorPolicy> for String {
+    fn from(p: OperatorPolicy) -> String {
+        p.name().to_string()
+    }
+}
+
+impl TryFrom<String> for OperatorPolicy {
+    type Error = String;
+
+    fn try_from(s: String) -> Result<Self, Self::Error> {
+        s.parse()
+    }
+}
 
 /// Errors of a method run.
 #[derive(Debug, thiserror::Error)]
@@ -111,8 +202,9 @@ pub struct Context<'a> {
     /// A labelled reference benchmark (shapes, class of each) for methods that learn weights
     /// (Lai et al.'s Multi-Feature); never the database being evaluated.
     pub reference: Option<(&'a ShapeSet, &'a [usize])>,
-    /// Which Laplace-Beltrami operator every eigensolve and heat-method solve uses
-    /// ([`nonrigid_spectral::eigen`]'s module doc); recorded in each model's header.
+    /// Which Laplace-Beltrami operator every eigensolve and heat-method solve of the family
+    /// being computed uses ([`nonrigid_spectral::eigen`]'s module doc; set per family by
+    /// [`OperatorPolicy::context_for`]); recorded in each model's header.
     pub operator: OperatorChoice,
 }
 
@@ -345,7 +437,7 @@ pub struct ModelHeader {
     pub notes: Vec<String>,
     /// Notes on the fit for one run each, aligned with `runs`.
     pub run_notes: Vec<Vec<String>>,
-    /// The operator policy of the context the model was fitted in (absent from the file when
+    /// The operator of the context the model was fitted in (absent from the file when
     /// [`OperatorChoice::Auto`], so models from before the choice read as such).
     #[serde(default, skip_serializing_if = "OperatorChoice::is_auto")]
     pub operator: OperatorChoice,
@@ -524,6 +616,12 @@ pub trait Family: Send + Sync {
     fn model_version(&self) -> u32 {
         1
     }
+    /// The Laplace-Beltrami operator this family uses under [`OperatorPolicy::RunDefault`]:
+    /// [`OperatorChoice::Auto`] (the cotangent operator, with its automatic fallback) unless the
+    /// family's measurements favour another; families without an operator ignore it.
+    fn default_operator(&self) -> OperatorChoice {
+        OperatorChoice::Auto
+    }
     /// Fits the database-level model for the runs `wanted` (a subset of `runs()`) on `shapes`.
     fn fit(&self, shapes: &ShapeSet, wanted: &[&str], ctx: &Context) -> Result<Model, MethodError>;
     /// Describes one mesh (content hash `hash`) with `model`: one descriptor per model run.
@@ -654,6 +752,40 @@ pub fn check_wanted<F: Family + ?Sized>(family: &F, wanted: &[&str]) -> Result<(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn operator_policies_resolve_per_family_and_round_trip() {
+        let snu = crate::snu::family().unwrap();
+        let shape_dna = crate::baselines::ShapeDna::default();
+        let fvf = crate::fvf::family().unwrap();
+        let id = OperatorChoice::IntrinsicDelaunay;
+        assert_eq!(OperatorPolicy::default(), OperatorPolicy::RunDefault);
+        assert_eq!(OperatorPolicy::RunDefault.resolve(snu.as_ref()), id);
+        assert_eq!(OperatorPolicy::RunDefault.resolve(fvf.as_ref()), id);
+        assert_eq!(
+            OperatorPolicy::RunDefault.resolve(&shape_dna),
+            OperatorChoice::Auto
+        );
+        for every in OperatorChoice::ALL {
+            let p = OperatorPolicy::Every(every);
+            assert_eq!(p.resolve(snu.as_ref()), every);
+            assert_eq!(p.resolve(&shape_dna), every);
+        }
+        let cache = DiskCache::disabled();
+        let ctx = Context::plain(&cache, 5);
+        let for_snu = OperatorPolicy::RunDefault.context_for(&ctx, snu.as_ref());
+        assert_eq!((for_snu.operator, for_snu.seed), (id, 5));
+        for p in OperatorPolicy::ALL {
+            assert_eq!(p.name().parse::<OperatorPolicy>(), Ok(p));
+            let json = serde_json::to_string(&p).unwrap();
+            assert_eq!(json, format!("\"{}\"", p.name()));
+            assert_eq!(serde_json::from_str::<OperatorPolicy>(&json).unwrap(), p);
+        }
+        let err = "cotan".parse::<OperatorPolicy>().unwrap_err();
+        assert!(err.contains("default, auto, intrinsic-delaunay"), "{err}");
+        assert!(serde_json::from_str::<OperatorPolicy>("\"cotan\"").is_err());
+        assert_eq!(OperatorPolicy::legacy().name(), "auto");
+    }
 
     fn in_pool<R: Send>(threads: usize, f: impl FnOnce() -> R + Send) -> R {
         rayon::ThreadPoolBuilder::new()

@@ -288,6 +288,13 @@ impl Family for Fvf {
         &RUNS
     }
 
+    /// The intrinsic Delaunay operator: summed over clean, remeshed, decimated and 250-vertex
+    /// meshes it raised FVF-SIHKS's FT by 0.10 and FVF-WKS's by 0.04, FVF-HKS's within 0.01
+    /// (`docs/benchmarks.md`).
+    fn default_operator(&self) -> crate::family::OperatorChoice {
+        crate::family::OperatorChoice::IntrinsicDelaunay
+    }
+
     fn params(&self) -> String {
         let p = &self.params;
         format!(

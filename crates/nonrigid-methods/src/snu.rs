@@ -210,6 +210,12 @@ impl Family for Snu {
         &RUNS
     }
 
+    /// The intrinsic Delaunay operator: its heat distances raised SNU's FT by 0.06 to 0.09 on
+    /// decimated and 250-vertex meshes, equal on clean ones (`docs/benchmarks.md`).
+    fn default_operator(&self) -> crate::family::OperatorChoice {
+        crate::family::OperatorChoice::IntrinsicDelaunay
+    }
+
     fn params(&self) -> String {
         format!(
             "{} farthest-point samples (all vertices if fewer), {} geodesics, \

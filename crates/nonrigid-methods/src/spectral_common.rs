@@ -46,9 +46,8 @@ pub fn operator_note(ctx: &Context) -> Option<String> {
     match ctx.operator {
         OperatorChoice::Auto => None,
         OperatorChoice::IntrinsicDelaunay => Some(format!(
-            "operator: {} on every mesh (--operator {}), not the cotangent one",
+            "operator: {} on every mesh, not the cotangent one (`--operator auto` for that)",
             nonrigid_spectral::OperatorKind::RobustIntrinsicDelaunay,
-            ctx.operator
         )),
     }
 }

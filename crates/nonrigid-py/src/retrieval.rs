@@ -113,7 +113,8 @@ fn describe_work(
         seed,
         progress: &NoProgress,
         reference: reference.as_ref().map(|(s, l)| (s, l.as_slice())),
-        operator: Default::default(),
+        // The run's own operator, as the command line's `--operator default` gives it.
+        operator: family.default_operator(),
     };
     pool(jobs)?.install(|| {
         let model = family.fit(&shapes, &[run], &ctx)?;

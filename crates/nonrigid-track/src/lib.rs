@@ -29,7 +29,7 @@ pub mod runner;
 pub mod validate;
 
 pub use error::{Result, TrackError};
-pub use nonrigid_methods::family::OperatorChoice;
+pub use nonrigid_methods::family::{OperatorChoice, OperatorPolicy};
 pub use progress::{StageTime, TrackProgress};
 pub use runner::{
     build_index, describe, ensure_default_db, matrix, resolve_runs, run_track, IndexBuildOptions,

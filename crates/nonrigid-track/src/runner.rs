@@ -6,7 +6,7 @@ use crate::progress::{timed, StageTime, TrackProgress};
 use crate::validate::{validate, BadMesh};
 use nonrigid_eval::{evaluate, Dataset, DistMatrix, Evaluation};
 use nonrigid_mesh::cache::DiskCache;
-use nonrigid_methods::family::OperatorChoice;
+use nonrigid_methods::family::{OperatorChoice, OperatorPolicy};
 use nonrigid_methods::registry::{self, RunInfo};
 use nonrigid_methods::{Context, Family, RunResult, ShapeSet};
 use serde::Serialize;
@@ -63,8 +63,8 @@ pub struct TrackOptions {
     /// A labelled reference benchmark for runs that learn weights (Multi-Feature); `None`
     /// generates [`crate::DEFAULT_REFERENCE`] when such a run is selected.
     pub reference: Option<PathBuf>,
-    /// The Laplace-Beltrami operator of every spectral run (default automatic).
-    pub operator: OperatorChoice,
+    /// Which Laplace-Beltrami operator each spectral run uses (default: each run's own).
+    pub operator: OperatorPolicy,
 }
 
 impl Default for TrackOptions {
@@ -80,7 +80,7 @@ impl Default for TrackOptions {
             cache: None,
             seed: 0,
             reference: None,
-            operator: OperatorChoice::Auto,
+            operator: OperatorPolicy::RunDefault,
         }
     }
 }
@@ -309,21 +309,23 @@ fn load_reference(
     Ok(Some((shapes, ds.class_of.clone())))
 }
 
-/// Computes the wanted runs of every family on `shapes`, returning each result with its
-/// family's id, parameters and seconds.
+/// Computes the wanted runs of every family on `shapes`, each in `ctx` with its operator under
+/// `operator`, returning each result with its family's id, parameters and seconds.
 fn compute_all(
     runs: &[&'static str],
     shapes: &ShapeSet,
     ctx: &Context,
+    operator: OperatorPolicy,
     progress: &TrackProgress,
 ) -> Result<Vec<(RunResult, String, String, f64)>> {
     let mut out = Vec::new();
     for (family, wanted) in plan(runs) {
         progress.set_family(family.id());
         let t0 = Instant::now();
+        let ctx = operator.context_for(ctx, family.as_ref());
         let results =
             family
-                .compute(shapes, &wanted, ctx)
+                .compute(shapes, &wanted, &ctx)
                 .map_err(|source| TrackError::Method {
                     family: family.id().to_string(),
                     source,
@@ -376,7 +378,8 @@ fn run_track_in_pool(opts: &TrackOptions, threads: usize) -> Result<TrackSummary
         seed: opts.seed,
         progress: &progress,
         reference: reference.as_ref().map(|(s, c)| (s, c.as_slice())),
-        operator: opts.operator,
+        // Set per family by `compute_all`.
+        operator: OperatorChoice::Auto,
     };
     progress.println(&format!(
         "{} models in {} classes from {}; runs: {}",
@@ -385,7 +388,7 @@ fn run_track_in_pool(opts: &TrackOptions, threads: usize) -> Result<TrackSummary
         db.display(),
         runs.join(", ")
     ));
-    let computed = compute_all(&runs, &shapes, &ctx, &progress)?;
+    let computed = compute_all(&runs, &shapes, &ctx, opts.operator, &progress)?;
     let mut summaries = Vec::new();
     for (result, family, params, family_seconds) in computed {
         let t0 = Instant::now();
@@ -466,13 +469,13 @@ fn run_track_in_pool(opts: &TrackOptions, threads: usize) -> Result<TrackSummary
 /// One run's descriptors of `meshes`. The database-level fit (codebooks, PCA) of a run is made
 /// on the shape set computed: the given meshes alone, or, with `db`, the database's meshes
 /// followed by the given ones (only the given meshes' descriptors are returned). `(seed,
-/// operator)`: the seed of every random step and the operator of every spectral run.
+/// operator)`: the seed of every random step and the operator policy of the spectral runs.
 pub fn describe(
     run: &str,
     meshes: &[PathBuf],
     db: Option<&Path>,
     cache: &DiskCache,
-    (seed, operator): (u64, OperatorChoice),
+    (seed, operator): (u64, OperatorPolicy),
     quiet: bool,
 ) -> Result<Vec<Vec<f32>>> {
     let runs = resolve_runs(&RunSelection::Names(vec![run.to_string()]))?;
@@ -507,7 +510,7 @@ fn compute_one(
     runs: &[&'static str],
     shapes: &ShapeSet,
     cache: &DiskCache,
-    (seed, operator): (u64, OperatorChoice),
+    (seed, operator): (u64, OperatorPolicy),
     progress: &TrackProgress,
 ) -> Result<(RunResult, String)> {
     let ref_opts = TrackOptions {
@@ -520,9 +523,9 @@ fn compute_one(
         seed,
         progress,
         reference: reference.as_ref().map(|(s, c)| (s, c.as_slice())),
-        operator,
+        operator: OperatorChoice::Auto,
     };
-    let (result, family, ..) = compute_all(runs, shapes, &ctx, progress)?
+    let (result, family, ..) = compute_all(runs, shapes, &ctx, operator, progress)?
         .pop()
         .ok_or_else(|| TrackError::NotImplemented(run.to_string()))?;
     Ok((result, family))
@@ -535,7 +538,7 @@ pub fn matrix(
     db: &Path,
     out: &Path,
     cache: &DiskCache,
-    (seed, operator): (u64, OperatorChoice),
+    (seed, operator): (u64, OperatorPolicy),
     quiet: bool,
     skip_bad: bool,
 ) -> Result<DistMatrix> {
@@ -565,8 +568,8 @@ pub struct IndexBuildOptions {
     pub cache: Option<PathBuf>,
     /// Seed of every random step.
     pub seed: u64,
-    /// The Laplace-Beltrami operator of every spectral run (recorded in the index).
-    pub operator: OperatorChoice,
+    /// Which Laplace-Beltrami operator each spectral run uses (recorded in the index).
+    pub operator: OperatorPolicy,
     /// Worker threads (`None`: one per core).
     pub jobs: Option<usize>,
     /// No progress bars or stage lines.
