@@ -3,10 +3,11 @@
 //! eigenpair of so coarse a mesh, whose top half is discretisation noise. SI-HKS now uses the
 //! lowest quarter of the pairs (`nonrigid_spectral::signatures::sihks`); this test keeps
 //! FVF-SIHKS's nearest-neighbour rate within a margin of FVF-HKS's on synthetic models decimated
-//! to about 250 vertices.
+//! to about 250 vertices, with FVF's own operator (intrinsic Delaunay) and the cotangent one.
 
 use nonrigid_mesh::cache::DiskCache;
 use nonrigid_mesh::perturb::resolution::to_vertex_count;
+use nonrigid_methods::family::OperatorChoice;
 use nonrigid_methods::fvf::{Fvf, FvfParams};
 use nonrigid_methods::{Context, Family, ShapeSet};
 use rand::SeedableRng;
@@ -58,7 +59,6 @@ fn fvf_sihks_stays_near_fvf_hks_at_250_vertices() {
     let shapes = ShapeSet::new(meshes);
     let dir = tempfile::tempdir().unwrap();
     let cache = DiskCache::new(dir.path());
-    let ctx = Context::plain(&cache, 0);
     let fvf = Fvf {
         params: FvfParams {
             max_training_points: 4000,
@@ -66,20 +66,29 @@ fn fvf_sihks_stays_near_fvf_hks_at_250_vertices() {
             ..FvfParams::default()
         },
     };
-    let runs = fvf.compute(&shapes, fvf.runs(), &ctx).unwrap();
-    let nn = |name: &str| {
-        let run = runs.iter().find(|r| r.name == name).expect(name);
-        nearest_neighbour_rate(&run.matrix(), &labels)
-    };
-    let (hks, sihks, wks) = (nn("FVF-HKS"), nn("FVF-SIHKS"), nn("FVF-WKS"));
-    eprintln!(
-        "NN at {VERTICES} vertices: FVF-HKS {hks:.3}, FVF-SIHKS {sihks:.3}, FVF-WKS {wks:.3}"
-    );
-    // The descriptors must still separate these classes at all (chance is 1/6) ...
-    assert!(hks >= 0.5, "FVF-HKS NN {hks}");
-    // ... and SI-HKS must not collapse the way it did on the real benchmark (0.39 against 0.905).
-    assert!(
-        sihks >= hks - 0.15,
-        "FVF-SIHKS NN {sihks} is more than 0.15 below FVF-HKS's {hks}"
-    );
+    // FVF's own operator (intrinsic Delaunay) and the cotangent one.
+    for operator in [fvf.default_operator(), OperatorChoice::Auto] {
+        let ctx = Context {
+            operator,
+            ..Context::plain(&cache, 0)
+        };
+        let runs = fvf.compute(&shapes, fvf.runs(), &ctx).unwrap();
+        let nn = |name: &str| {
+            let run = runs.iter().find(|r| r.name == name).expect(name);
+            nearest_neighbour_rate(&run.matrix(), &labels)
+        };
+        let (hks, sihks, wks) = (nn("FVF-HKS"), nn("FVF-SIHKS"), nn("FVF-WKS"));
+        eprintln!(
+            "NN at {VERTICES} vertices, {operator}: FVF-HKS {hks:.3}, FVF-SIHKS {sihks:.3}, \
+             FVF-WKS {wks:.3}"
+        );
+        // The descriptors must still separate these classes at all (chance is 1/6) ...
+        assert!(hks >= 0.5, "{operator}: FVF-HKS NN {hks}");
+        // ... and SI-HKS must not collapse the way it did on the real benchmark (0.39 against
+        // 0.905).
+        assert!(
+            sihks >= hks - 0.15,
+            "{operator}: FVF-SIHKS NN {sihks} is more than 0.15 below FVF-HKS's {hks}"
+        );
+    }
 }
