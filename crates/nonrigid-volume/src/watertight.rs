@@ -6,7 +6,8 @@
 //!    steps), so that many flipped faces (a fifth of them, say, where a few would only disturb
 //!    the winding number near themselves) do not cancel each other's contribution.
 //! 1. **Inside/outside** by the generalised winding number (Jacobson, Kavan and Sorkine-Hornung
-//!    2013; fast by [`crate::WindingNumberTree`]) at the centres of a grid of `resolution` voxels
+//!    2013; [`crate::WindingNumbers`]: exact ray crossings when the oriented soup is closed,
+//!    the fast hierarchy otherwise) at the centres of a grid of `resolution` voxels
 //!    along the bounding box's longest side and two voxels of margin. The winding number
 //!    ignores what breaks the other tests: holes (it varies smoothly across a gap, so the 1/2
 //!    level closes it with a cap), flipped faces (a few change it only near themselves), all
