@@ -36,7 +36,8 @@
 //! bounding box and writes 0 elsewhere: a point outside the box is outside the convex hull, where
 //! all triangles lie in one half-space seen from it, so `|w|` is at most 1/2 and the point is
 //! outside whatever the mesh's defects. Inside the box, blocks of voxels that no triangle comes
-//! near take one value (see the method).
+//! near take one value (see the method). For a closed mesh [`crate::crossings`] gives the exact
+//! integer values much faster; [`crate::WindingNumbers`] picks between the two.
 //!
 //! Hand-written: no Rust crate offers generalised or fast winding numbers over a triangle mesh.
 
