@@ -262,7 +262,8 @@ fn info(paths: &[PathBuf], json: bool) -> anyhow::Result<()> {
 /// contents and the resolution; returns `out`. A mesh that fails is an error naming it.
 pub fn watertight_database(db: &Path, out: &Path, resolution: usize) -> anyhow::Result<PathBuf> {
     use crate::perturb_cmd::{database_key, transform_database, PerturbRecord, RECORD};
-    let key = database_key(db, &format!("watertight|{resolution}"))?;
+    // v2: closed inputs get exact integer winding numbers (`nonrigid_volume::crossings`).
+    let key = database_key(db, &format!("watertight-v2|{resolution}"))?;
     let cached = std::fs::read_to_string(out.join(RECORD))
         .ok()
         .and_then(|s| serde_json::from_str::<PerturbRecord>(&s).ok());
