@@ -34,7 +34,7 @@
 //! predicates.
 
 use crate::grid::VoxelGrid;
-use crate::winding::WindingNumberTree;
+use crate::winding::{check_mesh, WindingNumberTree};
 use crate::VolumeError;
 use nonrigid_mesh::TriMesh;
 use rayon::prelude::*;
@@ -160,7 +160,8 @@ impl ClosedSurface {
                         }
                         *value = w;
                     }
-                    let total: f32 = line.iter().map(|h| h.2).sum();
+                    // The crossings past the last centre complete the line's sum.
+                    let total = w + line[next..].iter().map(|h| h.2).sum::<f32>();
                     if total != 0.0 {
                         broken += 1;
                     }
@@ -188,21 +189,6 @@ fn perturbed_sign(e: f64, a: Coord<f64>, b: Coord<f64>) -> i32 {
 fn span(tri: &[[f64; 3]; 3], axis: usize) -> (f64, f64) {
     let v = tri.map(|p| p[axis]);
     (v[0].min(v[1]).min(v[2]), v[0].max(v[1]).max(v[2]))
-}
-
-/// Errors on a mesh with no faces or a non-finite vertex.
-fn check_mesh(mesh: &TriMesh) -> Result<(), VolumeError> {
-    if mesh.num_faces() == 0 {
-        return Err(VolumeError::NoFaces);
-    }
-    match mesh
-        .positions
-        .iter()
-        .position(|p| p.iter().any(|c| !c.is_finite()))
-    {
-        Some(vertex) => Err(VolumeError::NonFiniteVertex { vertex }),
-        None => Ok(()),
-    }
 }
 
 /// Winding numbers of a mesh on voxel grids: exact crossings ([`ClosedSurface`]) for a closed

@@ -134,16 +134,7 @@ impl WindingNumberTree {
     /// Builds the hierarchy with far-field ratio `beta` (larger: more exact, slower; must be
     /// at least 1). Errors on a mesh with no faces or a non-finite vertex.
     pub fn with_beta(mesh: &TriMesh, beta: f64) -> Result<Self, VolumeError> {
-        if mesh.num_faces() == 0 {
-            return Err(VolumeError::NoFaces);
-        }
-        if let Some(v) = mesh
-            .positions
-            .iter()
-            .position(|p| p.iter().any(|c| !c.is_finite()))
-        {
-            return Err(VolumeError::NonFiniteVertex { vertex: v });
-        }
+        check_mesh(mesh)?;
         let beta = if beta.is_finite() { beta.max(1.0) } else { 1.0 };
         let mut triangles: Vec<[[f64; 3]; 3]> =
             (0..mesh.num_faces()).map(|f| mesh.corners(f)).collect();
@@ -359,6 +350,21 @@ struct Lattice {
     side: f64,
     nx: usize,
     slab: usize,
+}
+
+/// Errors on a mesh with no faces or a non-finite vertex (what every winding-number path needs).
+pub(crate) fn check_mesh(mesh: &TriMesh) -> Result<(), VolumeError> {
+    if mesh.num_faces() == 0 {
+        return Err(VolumeError::NoFaces);
+    }
+    match mesh
+        .positions
+        .iter()
+        .position(|p| p.iter().any(|c| !c.is_finite()))
+    {
+        Some(vertex) => Err(VolumeError::NonFiniteVertex { vertex }),
+        None => Ok(()),
+    }
 }
 
 /// Builds the subtree over `tris` (which it reorders), appending nodes; returns the node index.
