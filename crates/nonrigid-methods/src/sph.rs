@@ -35,20 +35,33 @@
 //!    Legendre rule). Describing any mesh negates map `j` when `Phi_j . R_j < 0`; a mesh whose
 //!    smallest `|Phi_j . R_j|` is under 0.3 gets a warning.
 //! 5. *VLAD* \[seed eq. 9\]: k-means codebooks of k = 32 and 64 centres in R^6 fitted on 200,000
-//!    SPEM vectors sampled evenly over the database's shapes \[guess\]; every cell hard-assigned;
+//!    SPEM vectors sampled evenly over the database's shapes \[guess\]. Each map is first
+//!    divided by its standard deviation over that sample (kept in the model,
+//!    [`SphModel::spem_scales`]) \[guess\]: the maps' spreads fall by two orders of magnitude
+//!    from the first three to the sixth, so unscaled, k-means and the L1 distance see little but
+//!    the first three, and VLAD_64's DCG on the 50 x 24 benchmark is 0.975 against 0.990 scaled
+//!    (`docs/benchmarks.md`). Every cell hard-assigned;
 //!    residual sums concatenated (192-D, 384-D); L2-normalised, then signed square root (the
 //!    paper's order as written; [`nonrigid_encode::vlad`]).
 //! 6. *Sparse coding* \[seed eq. 10\]: dictionaries of 256 and 1024 unit atoms in R^32 learned
 //!    (Mairal et al.'s online algorithm, [`nonrigid_encode::sparse`]) on 100,000 `rho`-curves
-//!    sampled evenly over the shapes; elastic net with `lambda1 = 0.15`, `lambda2 = 0.01`, codes
-//!    unconstrained in sign \[guess, the card's\], solved exactly (semismooth Newton on the
+//!    sampled evenly over the shapes; elastic net with `lambda1 = 1.0`, `lambda2 = 0.01`, codes
+//!    unconstrained in sign \[guess; the paper gives neither weight\]. The card's guess
+//!    `lambda1 = 0.15` codes each curve with many weak atoms; SC_256's DCG on the 50 x 24
+//!    benchmark rose with `lambda1` from 0.05 to 1.0 and stayed level to 2.5
+//!    (`docs/benchmarks.md`). On these non-negative curves the codes come out non-negative
+//!    anyway (a `positive_codes` constraint changes nothing), so the pooled code is the
+//!    histogram the paper describes. Solved exactly (semismooth Newton on the
 //!    dual, [`nonrigid_encode::sparse::solve_dual`]: cyclic coordinate descent stops at its
 //!    sweep cap on so coherent a dictionary). Each shape codes
-//!    [`SphParams::coded_cells`] = 4,096 of its cells drawn uniformly (seeded by the mesh's
-//!    content hash), mean-pooled, signed square root. The card allows "every voxel's row (or a
-//!    large random subset)": coding all 250,000 cells against 1024 atoms costs about a minute
-//!    per shape, and the mean of 4,096 codes differs from the mean of all by sampling noise of
-//!    about 1/64 of the codes' spread.
+//!    [`SphParams::coded_cells`] = 4,096 of its cells, mean-pooled, signed square root. The
+//!    paper pools every voxel; coding all 250,000 cells against 1024 atoms costs about a minute
+//!    per shape, so the 4,096 stand in for all of them as a stratified sample
+//!    ([`stratified_cells`]: spread evenly over the plane of the first two SPEM maps, offset
+//!    seeded by the mesh's content hash). Drawn independently instead, the sample's noise is
+//!    what separates many shapes: halving an independent sample costs SC_256 about 0.012 DCG
+//!    on the 50 x 24 benchmark, halving a stratified one nothing measurable
+//!    (`docs/benchmarks.md`).
 //! 7. L1 distance \[seed\].
 //!
 //! **Caching.** One cached field per mesh (kind `sph-field`; keyed by content hash, the field's
@@ -120,10 +133,12 @@ pub struct SphParams {
     pub dict_iterations: usize,
     /// Curves per mini-batch.
     pub dict_batch: usize,
-    /// `lambda1` of the elastic net (0.15).
+    /// `lambda1` of the elastic net (1.0).
     pub lambda1: f64,
     /// `lambda2` of the elastic net (0.01).
     pub lambda2: f64,
+    /// Codes constrained to be non-negative, in learning and coding (false).
+    pub positive_codes: bool,
     /// Cells of each shape whose curves are sparse-coded and pooled (4,096).
     pub coded_cells: usize,
     /// Coordinate-descent sweeps per code, at most (200).
@@ -151,8 +166,9 @@ impl Default for SphParams {
             dict_samples: 100_000,
             dict_iterations: 300,
             dict_batch: 512,
-            lambda1: 0.15,
+            lambda1: 1.0,
             lambda2: 0.01,
+            positive_codes: false,
             coded_cells: 4096,
             coding_sweeps: 200,
             coding_tolerance: 1e-6,
@@ -208,9 +224,9 @@ impl SphParams {
         SparseParams {
             lambda1: self.lambda1,
             lambda2: self.lambda2,
+            positive: self.positive_codes,
             max_sweeps: self.coding_sweeps,
             tol: self.coding_tolerance,
-            ..SparseParams::default()
         }
     }
 }
@@ -379,7 +395,7 @@ pub fn sph_field(mesh: &TriMesh, p: &SphParams, seed: u64) -> Result<SphField, M
         }
     }
     let mut curves = Vec::with_capacity(p.coded_cells.min(lattice.len()) * m);
-    for c in pick(lattice.len(), p.coded_cells, seed ^ 0x5e3d) {
+    for c in stratified_cells(&spem, maps, p.coded_cells, seed ^ 0x5e3d) {
         curves.extend_from_slice(field.row(c));
     }
     Ok(SphField {
@@ -397,6 +413,38 @@ pub fn sph_field(mesh: &TriMesh, p: &SphParams, seed: u64) -> Result<SphField, M
     })
 }
 
+/// `count` of the cells whose SPEM maps are `spem` (rows of `maps`), spread evenly over the
+/// cells' distribution in the plane of the first two maps (all cells when `count` covers them),
+/// ascending: the cells ordered by a boustrophedon over that plane (sorted by the first map into
+/// bands of `ceil(sqrt(cells))`, each band by the second map, alternating direction; ties by
+/// index), then every `cells / count`-th of that order from an offset drawn by `seed`
+/// (systematic sampling). The codes' mean over such a sample has far less sampling noise than over
+/// cells drawn independently, because neighbours in that order have nearly the same curve.
+pub fn stratified_cells(spem: &[f32], maps: usize, count: usize, seed: u64) -> Vec<usize> {
+    let n = spem.len().checked_div(maps).unwrap_or(0);
+    if count >= n {
+        return (0..n).collect();
+    }
+    let coord = |c: usize, j: usize| spem[c * maps + j.min(maps - 1)];
+    let mut order: Vec<usize> = (0..n).collect();
+    order.sort_by(|&a, &b| coord(a, 0).total_cmp(&coord(b, 0)).then(a.cmp(&b)));
+    let band = ((n as f64).sqrt().ceil() as usize).max(1);
+    for (i, chunk) in order.chunks_mut(band).enumerate() {
+        chunk.sort_by(|&a, &b| coord(a, 1).total_cmp(&coord(b, 1)).then(a.cmp(&b)));
+        if i % 2 == 1 {
+            chunk.reverse();
+        }
+    }
+    let offset: f64 =
+        rand::Rng::random(&mut <rand_chacha::ChaCha8Rng as rand::SeedableRng>::seed_from_u64(seed));
+    let step = n as f64 / count as f64;
+    let mut picked: Vec<usize> = (0..count)
+        .map(|i| order[(((i as f64 + offset) * step) as usize).min(n - 1)])
+        .collect();
+    picked.sort_unstable();
+    picked
+}
+
 /// The fitted part: one k-means codebook per VLAD run, one dictionary per sparse-coding run.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct SphModel {
@@ -410,6 +458,35 @@ pub struct SphModel {
     /// The database's reference SPEM axes (`maps x rho_count`, unit rows): a shape's map `j`
     /// is negated when its axis points away from reference `j` (module doc, step 4).
     pub reference_axes: Vec<f64>,
+    /// The standard deviation of each SPEM map over the codebooks' sample: every map is divided
+    /// by it before k-means and VLAD (module doc, step 5); empty when no VLAD run was fitted.
+    pub spem_scales: Vec<f64>,
+}
+
+/// The standard deviation of each of the `maps` columns of `x` (rows of `maps`), at least
+/// `1e-12` so a constant map divides safely.
+pub fn column_scales(x: &[f32], maps: usize) -> Vec<f64> {
+    let rows = x.len().checked_div(maps).unwrap_or(0);
+    (0..maps)
+        .map(|j| {
+            let col = || x.iter().skip(j).step_by(maps).take(rows).map(|&v| v as f64);
+            let mean = col().sum::<f64>() / rows.max(1) as f64;
+            let var = col().map(|v| (v - mean).powi(2)).sum::<f64>() / rows.max(1) as f64;
+            var.sqrt().max(1e-12)
+        })
+        .collect()
+}
+
+/// Divides map `j` of every row of `x` (rows of `scales.len()`) by `scales[j]`.
+pub fn scale_maps(x: &mut [f32], scales: &[f64]) {
+    if scales.is_empty() {
+        return;
+    }
+    for row in x.chunks_exact_mut(scales.len()) {
+        row.iter_mut()
+            .zip(scales)
+            .for_each(|(v, s)| *v = (*v as f64 / s) as f32);
+    }
 }
 
 /// The signs (+1 or -1) that turn `axes` (`maps x m`) towards `reference`, and the smallest
@@ -507,7 +584,7 @@ impl Sph {
     ) -> Result<SphField, MethodError> {
         let p = &self.params;
         let key = format!(
-            "sph-field-v1;mesh={hash};cells={};tol={};rhos={}x[{},{}];cg={};maps={};coded={};seed={}",
+            "sph-field-v2;mesh={hash};cells={};tol={};rhos={}x[{},{}];cg={};maps={};coded={};seed={}",
             p.interior_cells,
             p.cell_tolerance,
             p.rho_count,
@@ -548,6 +625,14 @@ impl Sph {
                 for row in maps.chunks_exact_mut(p.spem_maps) {
                     row.iter_mut().zip(&signs).for_each(|(v, s)| *v *= s);
                 }
+                if model.spem_scales.len() != p.spem_maps {
+                    return Err(MethodError::Failed(format!(
+                        "the SPH model has {} map scales for {} maps",
+                        model.spem_scales.len(),
+                        p.spem_maps
+                    )));
+                }
+                scale_maps(&mut maps, &model.spem_scales);
                 let x = Features::new(maps, p.spem_maps).map_err(encode_failed("SPEM maps"))?;
                 vlad::encode(
                     centres,
@@ -594,13 +679,18 @@ impl Family for Sph {
         &RUNS
     }
 
+    /// 2 since the SPEM maps are scaled by their spreads (`SphModel::spem_scales`).
+    fn model_version(&self) -> u32 {
+        2
+    }
+
     fn params(&self) -> String {
         let p = &self.params;
         format!(
             "{} interior cells (within {}), {} rho log-spaced {}..{} voxels, CG to {:e} with \
              Galerkin warm starts; SPEM {} maps (Legendre + database-reference signs); VLAD k = {:?} on {} SPEM \
-             vectors, L2 then signed sqrt; dictionaries {:?} atoms on {} curves ({} batches of \
-             {}), lambda1 = {}, lambda2 = {}, {} coded cells per shape, mean-pooled, signed sqrt; L1",
+             vectors, each map scaled by its spread, L2 then signed sqrt; dictionaries {:?} atoms on {} curves ({} batches of \
+             {}), lambda1 = {}, lambda2 = {}, {} coded cells per shape (stratified), mean-pooled, signed sqrt; L1",
             p.interior_cells,
             p.cell_tolerance,
             p.rho_count,
@@ -643,8 +733,10 @@ impl Family for Sph {
         );
         let codebooks_cached = vlad_ks.iter().all(|k| {
             ctx.cache
-                .contains("sph-kmeans", &format!("{fit_key};k={k}"))
-        });
+                .contains("sph-kmeans", &format!("{fit_key};k={k};scaled"))
+        }) && ctx
+            .cache
+            .contains("sph-kmeans", &format!("{fit_key};scales"));
         let dicts_cached = dict_atoms.iter().all(|a| {
             ctx.cache
                 .contains("sph-dict", &format!("{fit_key};atoms={a}"))
@@ -687,9 +779,28 @@ impl Family for Sph {
             curve_parts.push(curves);
         }
         let curve_sample = curve_parts.concat();
+        // The maps' spreads differ by two orders of magnitude (on synth-50x24 from 0.59 for the
+        // second to 0.003 for the sixth), so unscaled k-means and L1 see only the first three.
+        let spem_scales: Vec<f64> = if vlad_ks.is_empty() {
+            Vec::new()
+        } else if need_vlad {
+            column_scales(&spem_sample, maps)
+        } else {
+            ctx.cache
+                .get::<Vec<f64>>("sph-kmeans", &format!("{fit_key};scales"))
+                .ok_or_else(|| {
+                    MethodError::Failed("SPH: cached codebooks without their map scales".into())
+                })?
+        };
+        if need_vlad {
+            scale_maps(&mut spem_sample, &spem_scales);
+            ctx.cache
+                .put("sph-kmeans", &format!("{fit_key};scales"), &spem_scales)
+                .map_err(|e| MethodError::Failed(format!("SPH: caching the map scales: {e}")))?;
+        }
         let mut codebooks = Vec::new();
         for &k in &vlad_ks {
-            let key = format!("{fit_key};k={k}");
+            let key = format!("{fit_key};k={k};scaled");
             let centres: Features = ctx.cached("sph-kmeans", &key, || {
                 let x = Features::new(spem_sample.clone(), maps)
                     .map_err(encode_failed("SPEM sample"))?;
@@ -752,6 +863,7 @@ impl Family for Sph {
             codebooks,
             dictionaries,
             reference_axes: reference,
+            spem_scales,
         };
         Ok(Model::new(
             self,
@@ -830,6 +942,67 @@ mod tests {
     use super::*;
     use nonrigid_mesh::primitives::{icosphere, torus};
     use nonrigid_mesh::trimesh::{cross, dot};
+
+    /// Columns (1, 3) and (10, 30) have means 2 and 20 and standard deviations 1 and 10, so the
+    /// scaled rows are (1, 1) and (3, 3); a constant column divides by the floor, not by zero.
+    #[test]
+    fn map_scales_are_the_column_standard_deviations() {
+        let mut x = vec![1.0f32, 10.0, 5.0, 3.0, 30.0, 5.0];
+        let s = column_scales(&x, 3);
+        assert!(
+            (s[0] - 1.0).abs() < 1e-12 && (s[1] - 10.0).abs() < 1e-12,
+            "{s:?}"
+        );
+        assert_eq!(s[2], 1e-12);
+        scale_maps(&mut x[..4], &s[..2]);
+        assert_eq!(&x[..4], &[1.0, 1.0, 5.0, 0.3]);
+        let mut y = vec![1.0f32, 10.0, 3.0, 30.0];
+        scale_maps(&mut y, &s[..2]);
+        assert_eq!(y, vec![1.0, 1.0, 3.0, 3.0]);
+        assert!(column_scales(&[], 2).iter().all(|&v| v == 1e-12));
+    }
+
+    /// 10,000 cells whose first map is uniform on [0, 1): with bands of 100 and 100 picks, the
+    /// systematic sample takes exactly one cell per band, so its mean of the first map is within
+    /// one band's width (0.01) of the population's, far below an independent sample's standard
+    /// error (0.029); the picks are distinct, ascending, seeded and in range.
+    #[test]
+    fn stratified_cells_take_one_cell_per_stratum() {
+        use rand::{Rng, SeedableRng};
+        let n = 10_000;
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+        let spem: Vec<f32> = (0..2 * n).map(|_| rng.random::<f32>()).collect();
+        let full = (0..n).map(|c| spem[2 * c] as f64).sum::<f64>() / n as f64;
+        let mut bands = std::collections::BTreeSet::new();
+        let mut sorted: Vec<f32> = (0..n).map(|c| spem[2 * c]).collect();
+        sorted.sort_by(f32::total_cmp);
+        for seed in [0u64, 1, 2] {
+            let picked = stratified_cells(&spem, 2, 100, seed);
+            assert_eq!(picked.len(), 100);
+            assert!(picked.windows(2).all(|w| w[0] < w[1]) && picked[99] < n);
+            assert_eq!(picked, stratified_cells(&spem, 2, 100, seed));
+            let mean = picked.iter().map(|&c| spem[2 * c] as f64).sum::<f64>() / 100.0;
+            assert!(
+                (mean - full).abs() < 0.0101,
+                "seed {seed}: {mean} vs {full}"
+            );
+            bands.clear();
+            for &c in &picked {
+                let rank = sorted.partition_point(|&v| v < spem[2 * c]);
+                bands.insert(rank / 100);
+            }
+            assert_eq!(bands.len(), 100, "one pick per band of the first map");
+        }
+        assert_ne!(
+            stratified_cells(&spem, 2, 100, 0),
+            stratified_cells(&spem, 2, 100, 1)
+        );
+        assert_eq!(
+            stratified_cells(&spem, 2, n + 5, 0),
+            (0..n).collect::<Vec<_>>()
+        );
+        assert!(stratified_cells(&[], 2, 10, 0).is_empty());
+    }
 
     /// A generic rotation (axis (2, -3, 6)/7), then a shift.
     fn moved(mesh: &TriMesh, angle: f64, shift: [f64; 3]) -> TriMesh {
