@@ -5,7 +5,8 @@
 //! with scipy's `eigsh(L, k, M=M, sigma=-0.01)` and compares.
 //!
 //! `--mesh FILE` solves a mesh file instead of the torus; `--sigma`, `--power`, `--tol`,
-//! `--block` and `--basis` override the solver defaults; `--locking true|false`, `--solver lanczos,subspace` runs each
+//! `--block` and `--basis` override the solver defaults; `--chebyshev DEGREE,CUT` runs on a
+//! Chebyshev filter (`EigenOptions::chebyshev`); `--locking true|false`, `--solver lanczos,subspace` runs each
 //! listed [`Solver`] in turn (default `lanczos`) and prints the largest relative eigenvalue
 //! difference of each to the first. The first solver's eigenvalues and time go to
 //! `evals_K.f64` and `time_K.txt`, every solver's also to `evals_K_NAME.f64` and `time_K_NAME.txt`.
@@ -94,6 +95,10 @@ fn main() {
             "--power" => opts.power = v.parse().expect("--power"),
             "--sigma" => sigma_arg = Some(v.parse().expect("--sigma")),
             "--locking" => opts.locking = v.parse().expect("--locking true|false"),
+            "--chebyshev" => {
+                let (d, c) = v.split_once(',').expect("--chebyshev DEGREE,CUT");
+                opts.chebyshev = Some((d.parse().expect("degree"), c.parse().expect("cut")));
+            }
             "--solver" => {
                 solvers = v
                     .split(',')

@@ -44,6 +44,18 @@
 //! the basis by one more block instead (`EXTENSION_BLOCKS`); Rayleigh-Ritz checkpoints between
 //! restarts are taken only when the convergence rate predicts all `k` pairs.
 //!
+//! **Chebyshev filter** (opt-in, [`EigenOptions::chebyshev`] = `Some((d, c))`). The same idea
+//! one step further: Lanczos runs on `T_d((A - s) / s)`, the Chebyshev polynomial of degree `d`
+//! (`d` solves per step, by the three-term recurrence), with `2 s` the value of `A` at `c` times
+//! Weyl's estimate of `lambda_k`. The unwanted values `theta < 2 s` are held in `[-1, 1]` while
+//! the wanted ones grow like `T_d`, so the relative gap at the top of the wanted set grows by
+//! about `d^2 / 2` where squaring gives 2, and fewer basis vectors are needed (polynomial
+//! filtering, Saad, "Numerical Methods for Large Eigenvalue Problems", 2nd ed., ch. 8). The cut
+//! must lie above `lambda_k`: a restart whose `k`-th Ritz value is still inside `[-1, 1]` means
+//! it does not, and the solve is repeated by plain shift-invert. It stays off by default: at
+//! `k = 300` it saves a fifth to a quarter of the time with `(3, 1.2)` and a basis of 560, at
+//! `k = 100` nothing (`docs/benchmarks.md`), and its cut has been measured only on tori.
+//!
 //! **Convergence** is declared on the *true* residual of each wanted pair,
 //! `||L x - lambda M x|| / (||L x|| + |lambda| ||M x|| + 1e-6 ||L||_1 ||x||)` at most `tol`
 //! (default 1e-8); the last term is a floor for the null vectors. The Lanczos estimate
@@ -154,6 +166,11 @@ pub struct EigenOptions {
     /// it is given and ignores it.
     #[serde(default)]
     pub operator: OperatorChoice,
+    /// `Some((d, c))`: Lanczos runs on the Chebyshev filter `T_d((S - s) / s)` of
+    /// `S = (K^-1 M)` instead of a power of it, `2 s` the value of `S` at `c` times Weyl's
+    /// estimate of `lambda_k` (see the module doc); `None` (the default) keeps the power.
+    #[serde(default)]
+    pub chebyshev: Option<(usize, f64)>,
 }
 
 /// The default of [`EigenOptions::locking`].
@@ -176,6 +193,7 @@ impl Default for EigenOptions {
             solver: Solver::Lanczos,
             locking: true,
             operator: OperatorChoice::Auto,
+            chebyshev: None,
         }
     }
 }
@@ -210,6 +228,7 @@ impl EigenOptions {
             solver,
             locking,
             operator,
+            chebyshev,
         } = self;
         let key = format!(
             "vecs-f32|EigenOptions {{ k: {k:?}, sigma: {sigma:?}, power: {power:?}, tol: {tol:?}, \
@@ -225,9 +244,13 @@ impl EigenOptions {
             Solver::Lanczos => key,
             other => format!("{key}|solver: {other:?}"),
         };
-        match operator {
+        let key = match operator {
             OperatorChoice::Auto => key,
             other => format!("{key}|operator: {other}"),
+        };
+        match chebyshev {
+            None => key,
+            Some((d, c)) => format!("{key}|chebyshev: {d:?} {c:?}"),
         }
     }
 }
@@ -410,7 +433,8 @@ pub fn smallest_eigenpairs(
                 // some meshes): plain shift-invert, which does not; the better of the two is kept.
                 let plain = EigenOptions {
                     power: 1,
-                    ..resolved
+                    chebyshev: None,
+                    ..resolved.clone()
                 };
                 let second = match lanczos(lb, k, sigma, b, m_max, &plain) {
                     Ok(q) => q,
@@ -718,12 +742,59 @@ fn operator_power(opts: &EigenOptions) -> usize {
     opts.power.max(1)
 }
 
-/// The eigenvalues of the first `k` Ritz values (see [`lambda_of`]).
-fn ritz_lambdas(theta: &[f64], k: usize, sigma: f64, power: usize) -> Vec<f64> {
-    theta[..k]
-        .iter()
-        .map(|&t| lambda_of(t, sigma, power))
-        .collect()
+/// The spectral transformation Lanczos runs on.
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum Transform {
+    /// `S^p`, `S = (K^-1 M)`.
+    Power(usize),
+    /// `T_degree((S - centre) / centre)`: the values of `S` in `[0, 2 centre]` (the unwanted
+    /// eigenvalues, `lambda` above the cut) are held within `[-1, 1]`, the wanted ones above 1.
+    Chebyshev { degree: usize, centre: f64 },
+}
+
+impl Transform {
+    /// The eigenvalue `lambda` of the pencil from a Ritz value `t` of the transformed operator.
+    fn lambda(self, t: f64, sigma: f64) -> f64 {
+        match self {
+            Transform::Power(p) => lambda_of(t, sigma, p),
+            Transform::Chebyshev { degree, centre } => {
+                let d = degree as f64;
+                let x = if t > 1.0 {
+                    (t.acosh() / d).cosh()
+                } else {
+                    (t.max(-1.0).acos() / d).cos()
+                };
+                sigma + 1.0 / (centre * (x + 1.0))
+            }
+        }
+    }
+
+    /// Whether a Ritz value lies where the transformation is one-to-one on the wanted pairs.
+    fn amplified(self, t: f64) -> bool {
+        match self {
+            Transform::Power(_) => t > 0.0,
+            Transform::Chebyshev { .. } => t > 1.0,
+        }
+    }
+}
+
+/// The transformation of resolved options for `k` pairs at shift `sigma` on area `area`.
+fn transform(opts: &EigenOptions, k: usize, sigma: f64, area: f64) -> Transform {
+    match opts.chebyshev {
+        Some((degree, cut)) if degree >= 1 && cut > 0.0 => {
+            let lambda_cut = cut * weyl_lambda(k, area);
+            Transform::Chebyshev {
+                degree,
+                centre: 0.5 / (lambda_cut - sigma),
+            }
+        }
+        _ => Transform::Power(operator_power(opts)),
+    }
+}
+
+/// The eigenvalues of the first `k` Ritz values (see [`Transform::lambda`]).
+fn ritz_lambdas(theta: &[f64], k: usize, sigma: f64, tr: Transform) -> Vec<f64> {
+    theta[..k].iter().map(|&t| tr.lambda(t, sigma)).collect()
 }
 
 /// The eigenvalue `lambda` of the pencil from a Ritz value `t = theta^power` of
@@ -1387,6 +1458,7 @@ fn lanczos(
     let mass = &lb.mass[..];
     let llt = shifted_factor(lb, sigma)?;
     let l1 = norm1(lb);
+    let tr = transform(opts, k, sigma, lb.total_area());
     // Diagnostic timings on stderr for the benchmark (off unless the variable is set).
     let trace = std::env::var_os("NONRIGID_EIGEN_TRACE").is_some();
     let t_start = std::time::Instant::now();
@@ -1450,7 +1522,12 @@ fn lanczos(
             // w = (K^-1 M)^power v for the active block.
             w.copy_from(basis.v().subcols(known, b));
             let t0 = std::time::Instant::now();
-            llt.apply(w.as_mut(), operator_power(opts));
+            match tr {
+                Transform::Power(p) => llt.apply(w.as_mut(), p),
+                Transform::Chebyshev { degree, centre } => {
+                    llt.apply_chebyshev(w.as_mut(), degree, centre)
+                }
+            }
             t_solve += t0.elapsed().as_secs_f64();
             let t0 = std::time::Instant::now();
             let orig = m_norms(mass, w.as_ref());
@@ -1556,9 +1633,9 @@ fn best_unconverged(
     restarts: usize,
     locked: usize,
 ) -> Result<EigenPairs, SpectralError> {
-    let power = operator_power(opts);
+    let tr = transform(opts, k, sigma, lb.total_area());
     let (theta, y, _, _) = ritz(basis, h, known, b, k, sigma, lb, l1, None, locked);
-    let usable = theta.len() >= k && theta[..k].iter().all(|&t| t > 0.0 && t.is_finite());
+    let usable = theta.len() >= k && theta[..k].iter().all(|&t| tr.amplified(t) && t.is_finite());
     if !usable {
         return Err(SpectralError::NotConverged {
             converged: 0,
@@ -1569,7 +1646,7 @@ fn best_unconverged(
         });
     }
     let x = ritz_vectors(basis, &y, known, k, locked);
-    let values = ritz_lambdas(&theta, k, sigma, power);
+    let values = ritz_lambdas(&theta, k, sigma, tr);
     let residuals = true_residuals(lb, x.as_ref(), &values, l1);
     Ok(finish(
         Done {
@@ -1663,7 +1740,7 @@ fn ritz(
     sigma: f64,
     lb: &LaplaceBeltrami,
     l1: f64,
-    with_true: Option<usize>,
+    with_true: Option<Transform>,
     locked: usize,
 ) -> (Vec<f64>, Mat<f64>, Vec<f64>, Option<Vec<f64>>) {
     let locked = locked.min(known);
@@ -1716,9 +1793,9 @@ fn ritz(
             nrm / theta[c].abs()
         })
         .collect();
-    let res = with_true.map(|power| {
+    let res = with_true.map(|tr| {
         let x = ritz_vectors(basis, &y, known, k, locked);
-        let lam = ritz_lambdas(&theta, k, sigma, power);
+        let lam = ritz_lambdas(&theta, k, sigma, tr);
         true_residuals(lb, x.as_ref(), &lam, l1)
     });
     (theta, y, est, res)
@@ -1786,8 +1863,12 @@ fn try_finish(
     if conv < k {
         return Ok((None, conv));
     }
+    let tr = transform(opts, k, sigma, lb.total_area());
+    if !theta[..k].iter().all(|&t| tr.amplified(t)) {
+        return Ok((None, conv));
+    }
     let x = ritz_vectors(basis, &y, known, k, locked);
-    let lam = ritz_lambdas(&theta, k, sigma, operator_power(opts));
+    let lam = ritz_lambdas(&theta, k, sigma, tr);
     let res = true_residuals(lb, x.as_ref(), &lam, l1);
     if res.iter().all(|&r| r <= opts.tol) {
         return Ok((
@@ -1837,8 +1918,21 @@ fn restart(
     let t_x = t0.elapsed().as_secs_f64();
     // The leading pairs (descending theta) within the tolerance, to be locked.
     let mut new_locked = 0;
-    if theta[..k].iter().all(|&t| t > 0.0) {
-        let lam = ritz_lambdas(&theta, k, sigma, operator_power(opts));
+    let tr = transform(opts, k, sigma, lb.total_area());
+    if matches!(tr, Transform::Chebyshev { .. }) && !theta[..k].iter().all(|&t| tr.amplified(t)) {
+        // Ritz values approach the largest ones from below, so with a full basis the k-th still
+        // under 1 says fewer than k eigenvalues lie below the filter's cut: the caller solves
+        // again without the filter.
+        return Err(SpectralError::NotConverged {
+            converged: theta[..k].iter().filter(|&&t| tr.amplified(t)).count(),
+            wanted: k,
+            tol: opts.tol,
+            restarts: 0,
+            max_residual: f64::INFINITY,
+        });
+    }
+    if theta[..k].iter().all(|&t| tr.amplified(t)) {
+        let lam = ritz_lambdas(&theta, k, sigma, tr);
         let t0 = std::time::Instant::now();
         let res = true_residuals(lb, xk.as_ref().subcols(0, k), &lam, l1);
         if std::env::var_os("NONRIGID_EIGEN_TRACE").is_some() {
@@ -1948,6 +2042,50 @@ mod tests {
         let p = smallest_eigenpairs(&lb, &opts).unwrap();
         assert_eq!(p.method, "lanczos");
         p
+    }
+
+    /// The Chebyshev filter finds the same pairs as the squared operator, within the tolerance,
+    /// and a cut below `lambda_k` (half the wanted pairs damped) is caught and solved again
+    /// without the filter, to the same pairs.
+    #[test]
+    fn chebyshev_filter_gives_the_same_pairs_and_a_low_cut_falls_back() {
+        let mut mesh = nonrigid_mesh::primitives::torus(1.0, 0.4, 60, 30);
+        for (i, p) in mesh.positions.iter_mut().enumerate() {
+            p[0] *= 1.1 + 0.01 * ((i * 7919) % 13) as f64 / 13.0;
+        }
+        let lb = crate::laplacian::cotangent(&mesh).unwrap();
+        let base = smallest_eigenpairs(&lb, &EigenOptions::with_k(60)).unwrap();
+        for (cut, what) in [(1.2, "cut above lambda_k"), (0.5, "cut below lambda_k")] {
+            let opts = EigenOptions {
+                chebyshev: Some((3, cut)),
+                ..EigenOptions::with_k(60)
+            };
+            let p = smallest_eigenpairs(&lb, &opts).unwrap();
+            assert_eq!(p.num_converged(1e-8), 60, "{what}");
+            for (a, b) in p.values.iter().zip(&base.values) {
+                assert!(
+                    (a - b).abs() <= 1e-7 * b.abs().max(1e-3),
+                    "{what}: {a} vs {b}"
+                );
+            }
+        }
+        assert_ne!(
+            EigenOptions {
+                chebyshev: Some((3, 1.2)),
+                ..EigenOptions::with_k(60)
+            }
+            .cache_key(),
+            EigenOptions::with_k(60).cache_key()
+        );
+        // The inverse of the transformation on the amplified side.
+        let tr = Transform::Chebyshev {
+            degree: 3,
+            centre: 0.01,
+        };
+        let (sigma, lambda) = (-2.0, 30.0);
+        let x = 1.0 / (lambda - sigma) / 0.01 - 1.0;
+        let t = 4.0 * x * x * x - 3.0 * x;
+        assert!(x > 1.0 && (tr.lambda(t, sigma) - lambda).abs() < 1e-9);
     }
 
     #[test]

@@ -113,6 +113,79 @@ impl InterleavedLlt {
             .for_each(|part| self.apply_part(part, power));
     }
 
+    /// `w = T_degree((S - c) / c) w` with `S = (L L^T)^-1 M` and `c = centre`, by the
+    /// three-term recurrence `T_{j+1} = 2 X T_j - T_{j-1}` (one solve per degree), the
+    /// columns split over the threads as in [`InterleavedLlt::apply`].
+    pub(crate) fn apply_chebyshev(&self, w: MatMut<'_, f64>, degree: usize, centre: f64) {
+        use rayon::prelude::*;
+        assert_eq!(w.nrows(), self.n);
+        let threads = rayon::current_num_threads().max(1);
+        let per = w.ncols().div_ceil(threads).max(1);
+        let mut parts = Vec::new();
+        let mut rest = w;
+        while rest.ncols() > 0 {
+            let take = per.min(rest.ncols());
+            let (a, r) = rest.split_at_col_mut(take);
+            parts.push(a);
+            rest = r;
+        }
+        parts
+            .into_par_iter()
+            .for_each(|part| self.chebyshev_part(part, degree.max(1), centre));
+    }
+
+    fn chebyshev_part(&self, mut w: MatMut<'_, f64>, degree: usize, centre: f64) {
+        let (n, p) = (self.n, w.ncols());
+        let weights = &self.weights;
+        // prev = T_{j-1} x, cur = T_j x, both in the permuted, interleaved layout.
+        let mut prev = crate::scratch::take(n * p);
+        for r in 0..p {
+            let col = w.rb().col(r).try_as_col_major().unwrap().as_slice();
+            for (i, &o) in self.perm.iter().enumerate() {
+                prev[i * p + r] = col[o as usize];
+            }
+        }
+        let mut cur = crate::scratch::take(n * p);
+        let mut s = crate::scratch::take(n * p);
+        let inv = 1.0 / centre;
+        for j in 0..degree {
+            let src: &[f64] = if j == 0 { &prev } else { &cur };
+            for ((row, src_row), &d) in s.chunks_exact_mut(p).zip(src.chunks_exact(p)).zip(weights)
+            {
+                row.iter_mut().zip(src_row).for_each(|(y, &x)| *y = d * x);
+            }
+            self.solve_interleaved(&mut s, p);
+            if j == 0 {
+                // T_1 x = (S x - c x) / c.
+                cur.iter_mut()
+                    .zip(&s)
+                    .zip(&prev)
+                    .for_each(|((t, &sx), &x)| *t = sx * inv - x);
+            } else {
+                // T_{j+1} x = 2 (S T_j x - c T_j x) / c - T_{j-1} x, written over prev.
+                prev.iter_mut()
+                    .zip(&s)
+                    .zip(&cur)
+                    .for_each(|((t, &st), &c)| *t = 2.0 * (st * inv - c) - *t);
+                std::mem::swap(&mut prev, &mut cur);
+            }
+        }
+        for r in 0..p {
+            let col = w
+                .rb_mut()
+                .col_mut(r)
+                .try_as_col_major_mut()
+                .unwrap()
+                .as_slice_mut();
+            for (i, &o) in self.perm.iter().enumerate() {
+                col[o as usize] = cur[i * p + r];
+            }
+        }
+        crate::scratch::put(prev);
+        crate::scratch::put(cur);
+        crate::scratch::put(s);
+    }
+
     fn apply_part(&self, mut w: MatMut<'_, f64>, power: usize) {
         let (n, p) = (self.n, w.ncols());
         let permuted = &self.weights;
