@@ -22,7 +22,7 @@ use nonrigid_eval::{evaluate, Classification, DistMatrix};
 use nonrigid_mesh::cache::DiskCache;
 use nonrigid_mesh::io::read_mesh;
 use nonrigid_methods::family::{Context, Family, ShapeSet};
-use nonrigid_methods::sph::{Sph, SphModel, SphParams, RUN_SC_1024, RUN_SC_256};
+use nonrigid_methods::sph::{scale_maps, Sph, SphModel, SphParams, RUN_SC_1024, RUN_SC_256};
 use rayon::prelude::*;
 use std::path::PathBuf;
 use std::time::Instant;
@@ -95,12 +95,12 @@ fn vlad_variants(k: usize, shapes: &ShapeSet, ctx: &Context, class_of: &[usize],
             let f = sph
                 .field(&shapes.meshes[i], &shapes.hashes[i], ctx)
                 .expect("field");
-            let (signs, _) =
-                nonrigid_methods::sph::align_signs(&f.axes, &state.reference_axes, p.rho_count);
-            let mut maps = f.spem.clone();
-            for row in maps.chunks_exact_mut(p.spem_maps) {
-                row.iter_mut().zip(&signs).for_each(|(v, s)| *v *= s);
-            }
+            let maps = nonrigid_methods::sph::aligned_maps(
+                &f,
+                &state.reference_axes,
+                &state.spem_scales,
+                p.rho_count,
+            );
             let x = nonrigid_encode::Features::new(maps, p.spem_maps).expect("maps");
             let v = nonrigid_encode::vlad::encode(
                 centres,
@@ -207,7 +207,7 @@ fn stratified_even(curves: &[f32], axes: &[f64], m: usize) -> Vec<bool> {
 /// VLAD (the family's normalisation) with codebooks fitted here on 200,000 sign-aligned SPEM
 /// vectors: `restarts` (4 k-means++ restarts, 300 iterations instead of 1 and 100) and
 /// `whitened` (every map divided by its standard deviation over the sample, before k-means
-/// and VLAD), against the family's codebook.
+/// and VLAD), against the family's codebook (with its own map scales).
 fn vlad_fits(k: usize, shapes: &ShapeSet, ctx: &Context, class_of: &[usize], names: &[String]) {
     use nonrigid_encode::kmeans::{KMeans, KMeansParams};
     use nonrigid_encode::vlad::{encode, VladParams};
@@ -227,13 +227,7 @@ fn vlad_fits(k: usize, shapes: &ShapeSet, ctx: &Context, class_of: &[usize], nam
         let f = sph
             .field(&shapes.meshes[i], &shapes.hashes[i], ctx)
             .expect("field");
-        let (signs, _) =
-            nonrigid_methods::sph::align_signs(&f.axes, &state.reference_axes, p.rho_count);
-        let mut maps = f.spem;
-        for row in maps.chunks_exact_mut(d) {
-            row.iter_mut().zip(&signs).for_each(|(v, s)| *v *= s);
-        }
-        maps
+        nonrigid_methods::sph::aligned_maps(&f, &state.reference_axes, &[], p.rho_count)
     };
     let per = 200_000usize.div_ceil(shapes.len());
     let mut sample = Vec::new();
@@ -248,13 +242,6 @@ fn vlad_fits(k: usize, shapes: &ShapeSet, ctx: &Context, class_of: &[usize], nam
     }
     let std = nonrigid_methods::sph::column_scales(&sample, d);
     println!("# vladfit={k}: map standard deviations {std:.3?}");
-    let whiten = |v: &mut [f32]| {
-        for row in v.chunks_exact_mut(d) {
-            row.iter_mut()
-                .zip(&std)
-                .for_each(|(x, s)| *x = (*x as f64 / s) as f32);
-        }
-    };
     let fit = |x: Vec<f32>, restarts: usize, iterations: usize| -> Features {
         KMeans::fit(
             &Features::new(x, d).unwrap(),
@@ -270,12 +257,13 @@ fn vlad_fits(k: usize, shapes: &ShapeSet, ctx: &Context, class_of: &[usize], nam
         .centroids
     };
     let mut ws = sample.clone();
-    whiten(&mut ws);
-    let books = [
-        ("family", state.codebooks[0].1.clone(), false),
-        ("restarts", fit(sample.clone(), 4, 300), false),
-        ("whitened", fit(ws.clone(), 1, 100), true),
-        ("whitened-restarts", fit(ws, 4, 300), true),
+    scale_maps(&mut ws, &std);
+    // Each codebook with the map scales its maps are divided by (none: sign-aligned only).
+    let books: [(&str, Features, &[f64]); 4] = [
+        ("family", state.codebooks[0].1.clone(), &state.spem_scales),
+        ("restarts", fit(sample.clone(), 4, 300), &[]),
+        ("whitened", fit(ws.clone(), 1, 100), &std),
+        ("whitened-restarts", fit(ws, 4, 300), &std),
     ];
     let vp = VladParams {
         power: Some(0.5),
@@ -285,11 +273,10 @@ fn vlad_fits(k: usize, shapes: &ShapeSet, ctx: &Context, class_of: &[usize], nam
     let mut descs: Vec<Vec<Vec<f32>>> = vec![Vec::new(); books.len()];
     for i in 0..shapes.len() {
         let maps = aligned(i);
-        let mut wm = maps.clone();
-        whiten(&mut wm);
-        for (b, (_, c, w)) in books.iter().enumerate() {
-            let x = Features::new(if *w { wm.clone() } else { maps.clone() }, d).unwrap();
-            descs[b].push(encode(c, &x, &vp).unwrap());
+        for (b, (_, c, scales)) in books.iter().enumerate() {
+            let mut x = maps.clone();
+            scale_maps(&mut x, scales);
+            descs[b].push(encode(c, &Features::new(x, d).unwrap(), &vp).unwrap());
         }
     }
     for (b, (name, _, _)) in books.iter().enumerate() {

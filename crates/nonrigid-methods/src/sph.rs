@@ -489,6 +489,23 @@ pub fn scale_maps(x: &mut [f32], scales: &[f64]) {
     }
 }
 
+/// The SPEM maps of `field` as VLAD sees them: map `j` negated when its axis points away from
+/// reference axis `j` ([`align_signs`]; rows of `m` radii), then divided by `scales[j]` (left
+/// unscaled when `scales` is empty), in one pass.
+pub fn aligned_maps(field: &SphField, reference: &[f64], scales: &[f64], m: usize) -> Vec<f32> {
+    let (signs, _) = align_signs(&field.axes, reference, m);
+    let mut maps = field.spem.clone();
+    for row in maps.chunks_exact_mut(signs.len().max(1)) {
+        for (j, (v, s)) in row.iter_mut().zip(&signs).enumerate() {
+            *v *= s;
+            if let Some(&scale) = scales.get(j) {
+                *v = (*v as f64 / scale) as f32;
+            }
+        }
+    }
+    maps
+}
+
 /// The signs (+1 or -1) that turn `axes` (`maps x m`) towards `reference`, and the smallest
 /// `|axis . reference|` (how clear the signs were).
 pub fn align_signs(axes: &[f64], reference: &[f64], m: usize) -> (Vec<f32>, f64) {
@@ -620,11 +637,6 @@ impl Sph {
                     .ok_or_else(|| {
                         MethodError::Failed(format!("the SPH model has no {k}-centre codebook"))
                     })?;
-                let (signs, _) = align_signs(&field.axes, &model.reference_axes, p.rho_count);
-                let mut maps = field.spem.clone();
-                for row in maps.chunks_exact_mut(p.spem_maps) {
-                    row.iter_mut().zip(&signs).for_each(|(v, s)| *v *= s);
-                }
                 if model.spem_scales.len() != p.spem_maps {
                     return Err(MethodError::Failed(format!(
                         "the SPH model has {} map scales for {} maps",
@@ -632,7 +644,12 @@ impl Sph {
                         p.spem_maps
                     )));
                 }
-                scale_maps(&mut maps, &model.spem_scales);
+                let maps = aligned_maps(
+                    field,
+                    &model.reference_axes,
+                    &model.spem_scales,
+                    p.rho_count,
+                );
                 let x = Features::new(maps, p.spem_maps).map_err(encode_failed("SPEM maps"))?;
                 vlad::encode(
                     centres,

@@ -18,14 +18,12 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.sparse.linalg import LinearOperator, eigsh, lobpcg, splu
 
+from scipy_eigsh import load_pencil
+
 d, k = sys.argv[1], int(sys.argv[2])
-rows = np.fromfile(f"{d}/rows.i64", dtype="<i8")
-cols = np.fromfile(f"{d}/cols.i64", dtype="<i8")
-vals = np.fromfile(f"{d}/vals.f64", dtype="<f8")
-mass = np.fromfile(f"{d}/mass.f64", dtype="<f8")
+L, mass = load_pencil(d)
 ours = np.fromfile(f"{d}/evals_{k}.f64", dtype="<f8")
 n = mass.size
-L = sp.csc_matrix((vals, (rows, cols)), shape=(n, n))
 M = sp.diags(mass).tocsc()
 l1 = abs(L).sum(axis=0).max()
 

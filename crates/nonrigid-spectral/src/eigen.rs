@@ -1549,7 +1549,8 @@ fn lanczos(
             if known >= next_check && known + b <= m_limit && promising(&history, generated) {
                 next_check = known + check_every;
                 let t0 = std::time::Instant::now();
-                let (r, conv) = try_finish(lb, &basis, &h, known, b, k, sigma, l1, opts, locked)?;
+                let (r, conv) =
+                    try_finish(lb, &basis, &h, known, b, k, sigma, l1, opts, tr, locked)?;
                 history.push((generated, conv));
                 if trace {
                     eprintln!(
@@ -1576,7 +1577,7 @@ fn lanczos(
         let keep = (k + (known - k) / 2).min(known - b).max(k);
         let may_extend = m_limit + b <= m_ext;
         let (r, conv, now_locked) = restart(
-            lb, &mut basis, &mut h, known, b, k, keep, sigma, l1, opts, may_extend, locked,
+            lb, &mut basis, &mut h, known, b, k, keep, sigma, l1, opts, tr, may_extend, locked,
         )?;
         if trace {
             eprintln!("eigen: restart {restarts}: {conv} of {k} converged by estimate");
@@ -1603,7 +1604,7 @@ fn lanczos(
                 let stalled = stalls >= if operator_power(opts) > 1 { 2 } else { 20 };
                 if restarts > opts.max_restarts || stalled {
                     return best_unconverged(
-                        lb, &basis, &h, known, b, k, sigma, l1, opts, restarts, locked,
+                        lb, &basis, &h, known, b, k, sigma, l1, opts, tr, restarts, locked,
                     );
                 }
                 known = keep;
@@ -1630,10 +1631,10 @@ fn best_unconverged(
     sigma: f64,
     l1: f64,
     opts: &EigenOptions,
+    tr: Transform,
     restarts: usize,
     locked: usize,
 ) -> Result<EigenPairs, SpectralError> {
-    let tr = transform(opts, k, sigma, lb.total_area());
     let (theta, y, _, _) = ritz(basis, h, known, b, k, sigma, lb, l1, None, locked);
     let usable = theta.len() >= k && theta[..k].iter().all(|&t| tr.amplified(t) && t.is_finite());
     if !usable {
@@ -1853,6 +1854,7 @@ fn try_finish(
     sigma: f64,
     l1: f64,
     opts: &EigenOptions,
+    tr: Transform,
     locked: usize,
 ) -> Result<(Option<Done>, usize), SpectralError> {
     let (theta, y, est, _) = ritz(basis, h, known, b, k, sigma, lb, l1, None, locked);
@@ -1863,7 +1865,6 @@ fn try_finish(
     if conv < k {
         return Ok((None, conv));
     }
-    let tr = transform(opts, k, sigma, lb.total_area());
     if !theta[..k].iter().all(|&t| tr.amplified(t)) {
         return Ok((None, conv));
     }
@@ -1898,6 +1899,7 @@ fn restart(
     sigma: f64,
     l1: f64,
     opts: &EigenOptions,
+    tr: Transform,
     may_extend: bool,
     locked: usize,
 ) -> Result<(Outcome, usize, usize), SpectralError> {
@@ -1918,20 +1920,20 @@ fn restart(
     let t_x = t0.elapsed().as_secs_f64();
     // The leading pairs (descending theta) within the tolerance, to be locked.
     let mut new_locked = 0;
-    let tr = transform(opts, k, sigma, lb.total_area());
-    if matches!(tr, Transform::Chebyshev { .. }) && !theta[..k].iter().all(|&t| tr.amplified(t)) {
+    let amplified = theta[..k].iter().filter(|&&t| tr.amplified(t)).count();
+    if amplified < k && matches!(tr, Transform::Chebyshev { .. }) {
         // Ritz values approach the largest ones from below, so with a full basis the k-th still
         // under 1 says fewer than k eigenvalues lie below the filter's cut: the caller solves
         // again without the filter.
         return Err(SpectralError::NotConverged {
-            converged: theta[..k].iter().filter(|&&t| tr.amplified(t)).count(),
+            converged: amplified,
             wanted: k,
             tol: opts.tol,
             restarts: 0,
             max_residual: f64::INFINITY,
         });
     }
-    if theta[..k].iter().all(|&t| tr.amplified(t)) {
+    if amplified == k {
         let lam = ritz_lambdas(&theta, k, sigma, tr);
         let t0 = std::time::Instant::now();
         let res = true_residuals(lb, xk.as_ref().subcols(0, k), &lam, l1);

@@ -14,7 +14,7 @@
 use faer::reborrow::{Reborrow, ReborrowMut};
 use faer::sparse::linalg::cholesky::SymbolicCholeskyRaw;
 use faer::sparse::linalg::SupernodalThreshold;
-use faer::{MatMut, Par};
+use faer::{MatMut, MatRef, Par};
 
 /// `L L^T = P K P^T` with the diagonal of `L` kept as reciprocals and the strictly lower part in
 /// compressed columns, for applying `K^-1 D` with a fixed diagonal `D` (the mass matrix).
@@ -96,6 +96,11 @@ impl InterleavedLlt {
 
     /// `w <- (K^-1 D)^power w`, column chunks in parallel (one chunk per rayon thread).
     pub(crate) fn apply(&self, w: MatMut<'_, f64>, power: usize) {
+        self.in_column_parts(w, |part| self.apply_part(part, power));
+    }
+
+    /// Runs `f` on contiguous column chunks of `w` in parallel, one chunk per rayon thread.
+    fn in_column_parts(&self, w: MatMut<'_, f64>, f: impl Fn(MatMut<'_, f64>) + Sync) {
         use rayon::prelude::*;
         assert_eq!(w.nrows(), self.n);
         let threads = rayon::current_num_threads().max(1);
@@ -108,43 +113,54 @@ impl InterleavedLlt {
             parts.push(a);
             rest = r;
         }
-        parts
-            .into_par_iter()
-            .for_each(|part| self.apply_part(part, power));
+        parts.into_par_iter().for_each(&f);
+    }
+
+    /// The columns of `w` into `y` in the permuted, interleaved layout (`y[i * p + r]` is row
+    /// `perm[i]` of column `r`), each row times its weight when `weighted`.
+    fn gather(&self, w: MatRef<'_, f64>, y: &mut [f64], weighted: bool) {
+        let p = w.ncols();
+        for r in 0..p {
+            let col = w.col(r).try_as_col_major().unwrap().as_slice();
+            for (i, &o) in self.perm.iter().enumerate() {
+                y[i * p + r] = if weighted {
+                    self.weights[i] * col[o as usize]
+                } else {
+                    col[o as usize]
+                };
+            }
+        }
+    }
+
+    /// The inverse of [`InterleavedLlt::gather`] without weights: `y` back into the columns of `w`.
+    fn scatter(&self, y: &[f64], mut w: MatMut<'_, f64>) {
+        let p = w.ncols();
+        for r in 0..p {
+            let col = w
+                .rb_mut()
+                .col_mut(r)
+                .try_as_col_major_mut()
+                .unwrap()
+                .as_slice_mut();
+            for (i, &o) in self.perm.iter().enumerate() {
+                col[o as usize] = y[i * p + r];
+            }
+        }
     }
 
     /// `w = T_degree((S - c) / c) w` with `S = (L L^T)^-1 M` and `c = centre`, by the
     /// three-term recurrence `T_{j+1} = 2 X T_j - T_{j-1}` (one solve per degree), the
     /// columns split over the threads as in [`InterleavedLlt::apply`].
     pub(crate) fn apply_chebyshev(&self, w: MatMut<'_, f64>, degree: usize, centre: f64) {
-        use rayon::prelude::*;
-        assert_eq!(w.nrows(), self.n);
-        let threads = rayon::current_num_threads().max(1);
-        let per = w.ncols().div_ceil(threads).max(1);
-        let mut parts = Vec::new();
-        let mut rest = w;
-        while rest.ncols() > 0 {
-            let take = per.min(rest.ncols());
-            let (a, r) = rest.split_at_col_mut(take);
-            parts.push(a);
-            rest = r;
-        }
-        parts
-            .into_par_iter()
-            .for_each(|part| self.chebyshev_part(part, degree.max(1), centre));
+        self.in_column_parts(w, |part| self.chebyshev_part(part, degree.max(1), centre));
     }
 
-    fn chebyshev_part(&self, mut w: MatMut<'_, f64>, degree: usize, centre: f64) {
+    fn chebyshev_part(&self, w: MatMut<'_, f64>, degree: usize, centre: f64) {
         let (n, p) = (self.n, w.ncols());
         let weights = &self.weights;
         // prev = T_{j-1} x, cur = T_j x, both in the permuted, interleaved layout.
         let mut prev = crate::scratch::take(n * p);
-        for r in 0..p {
-            let col = w.rb().col(r).try_as_col_major().unwrap().as_slice();
-            for (i, &o) in self.perm.iter().enumerate() {
-                prev[i * p + r] = col[o as usize];
-            }
-        }
+        self.gather(w.rb(), &mut prev, false);
         let mut cur = crate::scratch::take(n * p);
         let mut s = crate::scratch::take(n * p);
         let inv = 1.0 / centre;
@@ -170,32 +186,17 @@ impl InterleavedLlt {
                 std::mem::swap(&mut prev, &mut cur);
             }
         }
-        for r in 0..p {
-            let col = w
-                .rb_mut()
-                .col_mut(r)
-                .try_as_col_major_mut()
-                .unwrap()
-                .as_slice_mut();
-            for (i, &o) in self.perm.iter().enumerate() {
-                col[o as usize] = cur[i * p + r];
-            }
-        }
+        self.scatter(&cur, w);
         crate::scratch::put(prev);
         crate::scratch::put(cur);
         crate::scratch::put(s);
     }
 
-    fn apply_part(&self, mut w: MatMut<'_, f64>, power: usize) {
+    fn apply_part(&self, w: MatMut<'_, f64>, power: usize) {
         let (n, p) = (self.n, w.ncols());
         let permuted = &self.weights;
         let mut y = crate::scratch::take(n * p);
-        for r in 0..p {
-            let col = w.rb().col(r).try_as_col_major().unwrap().as_slice();
-            for (i, &o) in self.perm.iter().enumerate() {
-                y[i * p + r] = permuted[i] * col[o as usize];
-            }
-        }
+        self.gather(w.rb(), &mut y, true);
         for step in 0..power {
             if step > 0 {
                 for (row, &d) in y.chunks_exact_mut(p).zip(permuted) {
@@ -204,17 +205,7 @@ impl InterleavedLlt {
             }
             self.solve_interleaved(&mut y, p);
         }
-        for r in 0..p {
-            let col = w
-                .rb_mut()
-                .col_mut(r)
-                .try_as_col_major_mut()
-                .unwrap()
-                .as_slice_mut();
-            for (i, &o) in self.perm.iter().enumerate() {
-                col[o as usize] = y[i * p + r];
-            }
-        }
+        self.scatter(&y, w);
         crate::scratch::put(y);
     }
 
