@@ -33,28 +33,36 @@
 //! eigenproblem (a third of the cost) and the Ritz vectors are computed from 526 columns, so the
 //! tube costs what a smooth mesh of its size does.
 //!
-//! **Operator power.** By default Lanczos runs on `A^2` (two solves per step, eigenvalues
-//! `theta^2`, the same eigenvectors), a polynomial preconditioning (Embree, Loe and Morgan, SIAM J.
-//! Sci. Comput. 43, 2021) that doubles the relative gap at the slowly converging top of the wanted
-//! set, so fewer basis vectors are needed. Squaring also squares the spread of the wanted values,
-//! so the default shift is `-lambda_k / 20` ([`default_shift`], Weyl's estimate of `lambda_k`),
-//! keeping `theta_1 / theta_k` near 21; power 1 is used when a caller's shift would spread them by
-//! more than 100, and when the squared operator stalls (two restarts that converge nothing new).
+//! **Polynomials of the operator.** Lanczos does not run on `A` itself but on a polynomial of it
+//! with the same eigenvectors that widens the relative gaps at the slowly converging top of the
+//! wanted set, so fewer basis vectors are needed (polynomial preconditioning, Embree, Loe and
+//! Morgan, SIAM J. Sci. Comput. 43, 2021; polynomial filtering, Saad, "Numerical Methods for
+//! Large Eigenvalue Problems", 2nd ed., ch. 8). The basis, whose orthogonalisation grows with its
+//! square, is what costs; each degree costs one more solve per block.
+//!
+//! *The default, a Chebyshev filter* (`power = 0`; [`auto_filter`]): `T_d((A - s) / s)`, the
+//! Chebyshev polynomial of degree `d` (`d` solves per step, by the three-term recurrence), with
+//! `2 s` the value of `A` at the cut `c lambda_W`, `lambda_W` Weyl's estimate `4 pi k / area`
+//! of `lambda_k`, `c` = [`AUTO_FILTER_CUT`]. The unwanted values (`lambda` above the cut) are
+//! held in `[-1, 1]` while the wanted ones grow like `T_d`, so the relative gap at the top of the
+//! wanted set grows by about `d^2 / 2` where squaring gives 2; the basis is `3k/2 + 5 b` instead
+//! of `5k/2 + b`. The degree is the highest up to [`AUTO_FILTER_DEGREE`] whose value at `lambda =
+//! 0`, `T_d(2 (c lambda_W - sigma) / -sigma - 1)`, stays within `1e9`: the wanted values near the
+//! cut are about 1, and degree 5 at the default shift (`1e10`) stalled on tori where 4 (`8e7`)
+//! did not. The cut must lie above `lambda_k`; a restart whose `k`-th Ritz value is still inside
+//! `[-1, 1]` says it does not (a surface whose `lambda_k` exceeds Weyl's estimate by 40%), and
+//! the solve is repeated by plain shift-invert. Measured on tori, synthetic and hard meshes of
+//! 3K-50K vertices for `k` from 20 to 300 (`docs/benchmarks.md`).
+//!
+//! *The squared operator* (`power = 2`, the default before the filter): `A^2`, two solves per
+//! step. Squaring squares the spread of the wanted values, so the default shift is `-lambda_k /
+//! 20` ([`default_shift`]), keeping `theta_1 / theta_k` near 21. *Plain shift-invert* (`power =
+//! 1`, the reference path) is used when a caller's shift is too close to zero for either, and
+//! when a polynomial stalls (two restarts that converge nothing new).
+//!
 //! A restart that leaves at most one block of pairs above the tolerance, by less than 100x, grows
 //! the basis by one more block instead (`EXTENSION_BLOCKS`); Rayleigh-Ritz checkpoints between
 //! restarts are taken only when the convergence rate predicts all `k` pairs.
-//!
-//! **Chebyshev filter** (opt-in, [`EigenOptions::chebyshev`] = `Some((d, c))`). The same idea
-//! one step further: Lanczos runs on `T_d((A - s) / s)`, the Chebyshev polynomial of degree `d`
-//! (`d` solves per step, by the three-term recurrence), with `2 s` the value of `A` at `c` times
-//! Weyl's estimate of `lambda_k`. The unwanted values `theta < 2 s` are held in `[-1, 1]` while
-//! the wanted ones grow like `T_d`, so the relative gap at the top of the wanted set grows by
-//! about `d^2 / 2` where squaring gives 2, and fewer basis vectors are needed (polynomial
-//! filtering, Saad, "Numerical Methods for Large Eigenvalue Problems", 2nd ed., ch. 8). The cut
-//! must lie above `lambda_k`: a restart whose `k`-th Ritz value is still inside `[-1, 1]` means
-//! it does not, and the solve is repeated by plain shift-invert. It stays off by default: at
-//! `k = 300` it saves a fifth to a quarter of the time with `(3, 1.2)` and a basis of 560, at
-//! `k = 100` nothing (`docs/benchmarks.md`), and its cut has been measured only on tori.
 //!
 //! **Convergence** is declared on the *true* residual of each wanted pair,
 //! `||L x - lambda M x|| / (||L x|| + |lambda| ||M x|| + 1e-6 ||L||_1 ||x||)` at most `tol`
@@ -98,9 +106,10 @@
 //! and falls back to it, with a warning, wherever it misses the tolerance.
 //!
 //! Hand-written because no Rust crate solves the generalized shift-invert problem over a sparse
-//! factorisation. Block 16 and basis `5k/2 + 16` are measured defaults; the measurements, the
-//! clustered spectrum of a coiled tube, and what was tried and dropped (other blocks and bases,
-//! LOBPCG, spectrum slicing, delayed reorthogonalisation) are in `docs/benchmarks.md`.
+//! factorisation. Block 16, the filter's degree, cut and basis are measured defaults; the
+//! measurements, the clustered spectrum of a coiled tube, and what was tried and dropped (other
+//! blocks and bases, LOBPCG, spectrum slicing, delayed reorthogonalisation, hierarchical subspace
+//! iteration) are in `docs/benchmarks.md`.
 
 use crate::interleaved_llt::InterleavedLlt;
 use crate::laplacian::{self, OperatorChoice, OperatorKind};
@@ -139,14 +148,18 @@ pub struct EigenOptions {
     /// The shift; `None` picks [`default_shift`] (a twentieth of Weyl's estimate of `lambda_k`,
     /// negated), which is scale-invariant. Must be negative so `L - sigma M` is definite.
     pub sigma: Option<f64>,
-    /// Lanczos runs on `(K^-1 M)^power`; 0 picks 2 where the shift allows it (always for the
-    /// default shift; see the module doc), else 1. 1 is plain shift-invert.
+    /// Lanczos runs on `(K^-1 M)^power`; 1 is plain shift-invert, the reference path. 0 (the
+    /// default) lets the solver choose: the Chebyshev filter of [`EigenOptions::chebyshev`] with
+    /// the degree and cut of [`AUTO_FILTER_DEGREE`] and [`AUTO_FILTER_CUT`] where the shift
+    /// allows it (always for the default shift), else 2 where the shift allows that, else 1 (see
+    /// the module doc).
     pub power: usize,
     /// Relative true-residual tolerance (default 1e-8).
     pub tol: f64,
     /// Lanczos block size; 0 picks 16.
     pub block_size: usize,
-    /// Largest Krylov basis before a restart; 0 picks `5k/2 + block`.
+    /// Largest Krylov basis before a restart; 0 picks `3k/2 + 5 block` on the Chebyshev filter,
+    /// `5k/2 + block` on a power of the operator.
     pub max_basis: usize,
     /// Restarts before giving up.
     pub max_restarts: usize,
@@ -168,7 +181,8 @@ pub struct EigenOptions {
     pub operator: OperatorChoice,
     /// `Some((d, c))`: Lanczos runs on the Chebyshev filter `T_d((S - s) / s)` of
     /// `S = (K^-1 M)` instead of a power of it, `2 s` the value of `S` at `c` times Weyl's
-    /// estimate of `lambda_k` (see the module doc); `None` (the default) keeps the power.
+    /// estimate of `lambda_k` (see the module doc); `None` (the default) leaves the choice to
+    /// [`EigenOptions::power`].
     #[serde(default)]
     pub chebyshev: Option<(usize, f64)>,
 }
@@ -212,8 +226,10 @@ impl EigenOptions {
     /// Without locking and with [`Solver::Lanczos`] it is the key of the options before either
     /// was selectable (their `Debug` form); locking (which changes the pairs of solves that
     /// restart, within the tolerance), another solver and an operator other than
-    /// [`OperatorChoice::Auto`] are appended, so the key of the default options is the one from
-    /// before each was selectable.
+    /// [`OperatorChoice::Auto`] are appended. So is the default Chebyshev filter that
+    /// `power = 0` selects ([`AUTO_FILTER_DEGREE`], [`AUTO_FILTER_CUT`]): its pairs differ from
+    /// those of the squared operator within the tolerance, so entries solved before it became
+    /// the default are not read as its own.
     pub fn cache_key(&self) -> String {
         let EigenOptions {
             k,
@@ -249,6 +265,9 @@ impl EigenOptions {
             other => format!("{key}|operator: {other}"),
         };
         match chebyshev {
+            None if *power == 0 => {
+                format!("{key}|filter: auto {AUTO_FILTER_DEGREE} {AUTO_FILTER_CUT:?}")
+            }
             None => key,
             Some((d, c)) => format!("{key}|chebyshev: {d:?} {c:?}"),
         }
@@ -389,7 +408,10 @@ pub fn smallest_eigenpairs(
         k = n;
     }
     let b = block_size(opts, k);
-    let m_max = basis_size(opts, k, b);
+    let chebyshev = opts
+        .chebyshev
+        .or_else(|| auto_filter(opts, k, sigma, lb.total_area()));
+    let m_max = basis_size(opts, k, b, chebyshev.is_some());
     if n <= opts.dense_below || m_max + 2 * b > n {
         let mut p = dense(lb, k)?;
         p.sigma = sigma;
@@ -398,8 +420,13 @@ pub fn smallest_eigenpairs(
     }
     let resolved = EigenOptions {
         power: resolve_power(opts.power, sigma, k, lb.total_area()),
+        chebyshev,
         ..opts.clone()
     };
+    // Whether the first solve is already the reference path (plain shift-invert), and that
+    // path's basis for when the filter or the squared operator falls back to it.
+    let reference = resolved.power <= 1 && resolved.chebyshev.is_none();
+    let m_plain = basis_size(opts, k, b, false);
     if opts.solver == Solver::Subspace {
         match crate::subspace::hierarchical(lb, k, sigma, operator_power(&resolved), &resolved) {
             Ok(Some(mut p)) => {
@@ -420,23 +447,24 @@ pub fn smallest_eigenpairs(
     let attempt = |warnings: Vec<String>| -> Result<EigenPairs, SpectralError> {
         let first = match lanczos(lb, k, sigma, b, m_max, &resolved) {
             Err(SpectralError::NotConverged { .. } | SpectralError::DenseEigen(_))
-                if resolved.power > 1 =>
+                if !reference =>
             {
                 None
             }
             other => Some(other?),
         };
         let p = match first {
-            Some(p) if p.num_converged(opts.tol) >= k || resolved.power <= 1 => p,
+            Some(p) if p.num_converged(opts.tol) >= k || reference => p,
             first => {
-                // The squared operator stalled (its Ritz vectors can stop short of a tight tolerance on
-                // some meshes): plain shift-invert, which does not; the better of the two is kept.
+                // The filter or the squared operator stalled (their Ritz vectors can stop short of
+                // a tight tolerance on some meshes) or the filter's cut lay below lambda_k: plain
+                // shift-invert, which does neither; the better of the two is kept.
                 let plain = EigenOptions {
                     power: 1,
                     chebyshev: None,
                     ..resolved.clone()
                 };
-                let second = match lanczos(lb, k, sigma, b, m_max, &plain) {
+                let second = match lanczos(lb, k, sigma, b, m_plain, &plain) {
                     Ok(q) => q,
                     Err(
                         e @ (SpectralError::NotConverged { .. } | SpectralError::DenseEigen(_)),
@@ -711,8 +739,8 @@ pub fn primary_cache_key(hash: &str, opts: &EigenOptions) -> String {
 /// The default shift for `k` pairs on a surface of area `area`: `-lambda_k / 20` with Weyl's
 /// law `lambda_k ~ 4 pi k / area` for the estimate. Far enough below zero that the
 /// transformed spectrum spans only a factor of about 21 over the wanted pairs (so its square,
-/// which the default `power = 2` uses, keeps the small wanted values well above round-off),
-/// close enough that the wanted top of the spectrum stays separated.
+/// which `power = 2` uses, keeps the small wanted values well above round-off, and the default
+/// filter can take degree 4), close enough that the wanted top of the spectrum stays separated.
 pub fn default_shift(k: usize, area: f64) -> f64 {
     -weyl_lambda(k, area) / 20.0
 }
@@ -817,13 +845,46 @@ fn block_size(opts: &EigenOptions, k: usize) -> usize {
     b.min(k.max(2))
 }
 
-fn basis_size(opts: &EigenOptions, k: usize, b: usize) -> usize {
+/// The largest basis before a restart: [`EigenOptions::max_basis`], or `3k/2 + 5 b` on the
+/// Chebyshev filter and `5k/2 + b` on a power of the operator (measured defaults, see
+/// `docs/benchmarks.md`); at least `k + 2 b`.
+fn basis_size(opts: &EigenOptions, k: usize, b: usize, filtered: bool) -> usize {
     let m = if opts.max_basis > 0 {
         opts.max_basis
+    } else if filtered {
+        (3 * k) / 2 + 5 * b
     } else {
         (5 * k) / 2 + b
     };
     m.max(k + 2 * b)
+}
+
+/// The degree of the default Chebyshev filter (the highest it uses; see [`auto_filter`]).
+pub const AUTO_FILTER_DEGREE: usize = 4;
+/// The cut of the default Chebyshev filter, in units of Weyl's estimate of `lambda_k`.
+pub const AUTO_FILTER_CUT: f64 = 1.4;
+/// The largest value the default filter may reach on the spectrum, `T_d(x_0)` at `lambda = 0`:
+/// wanted values near the cut are about 1, so this bounds their relative round-off by
+/// `1e9 * eps`, about `2e-7` of the gaps the filter opens (degree 5 at the default shift,
+/// `T_5(57) = 1e10`, stalled on tori in `docs/benchmarks.md`; degree 6 stalled at `3e11`).
+const AUTO_FILTER_SPAN: f64 = 1e9;
+
+/// The filter `(degree, cut)` that `power = 0` with no explicit [`EigenOptions::chebyshev`]
+/// selects for block Lanczos (the subspace solver ignores it, and its fallback to Lanczos uses
+/// it): cut [`AUTO_FILTER_CUT`] and the highest degree up to [`AUTO_FILTER_DEGREE`] whose value
+/// at `lambda = 0` stays within [`AUTO_FILTER_SPAN`]; `None` (a power of the operator instead)
+/// for an explicit power or a shift so close to zero that no degree of at least 2 fits.
+fn auto_filter(opts: &EigenOptions, k: usize, sigma: f64, area: f64) -> Option<(usize, f64)> {
+    if opts.power != 0 {
+        return None;
+    }
+    let lambda_cut = AUTO_FILTER_CUT * weyl_lambda(k, area);
+    // x at lambda = 0 of the filter's argument (S - s) / s, 2 s = 1 / (lambda_cut - sigma).
+    let x0 = 2.0 * (lambda_cut - sigma) / -sigma - 1.0;
+    let degree = (2..=AUTO_FILTER_DEGREE)
+        .rev()
+        .find(|&d| (d as f64 * x0.acosh()).cosh() <= AUTO_FILTER_SPAN)?;
+    Some((degree, AUTO_FILTER_CUT))
 }
 
 /// Maximum absolute column sum of `L`.
@@ -1589,8 +1650,8 @@ fn lanczos(
             Outcome::Restarted => {
                 m_limit = m_max;
                 restarts += 1;
-                // With the squared operator, two restarts that converge nothing new mean a
-                // precision floor, not slow convergence: give up early (the caller falls back
+                // With a polynomial of the operator, two restarts that converge nothing new mean
+                // a precision floor, not slow convergence: give up early (the caller falls back
                 // to power 1).
                 if conv > best_conv {
                     best_conv = conv;
@@ -1601,7 +1662,8 @@ fn lanczos(
                 // With plain shift-invert, twenty such restarts: a floor of the true residuals
                 // (e.g. small eigenvalues far above a distant shift), which more restarts do
                 // not lift; the caller then solves the stalled low pairs on their own slice.
-                let stalled = stalls >= if operator_power(opts) > 1 { 2 } else { 20 };
+                let polynomial = operator_power(opts) > 1 || opts.chebyshev.is_some();
+                let stalled = stalls >= if polynomial { 2 } else { 20 };
                 if restarts > opts.max_restarts || stalled {
                     return best_unconverged(
                         lb, &basis, &h, known, b, k, sigma, l1, opts, tr, restarts, locked,
@@ -2046,7 +2108,65 @@ mod tests {
         p
     }
 
-    /// The Chebyshev filter finds the same pairs as the squared operator, within the tolerance,
+    /// The default options (`power = 0`) solve on the filter of degree 4 at the default shift,
+    /// to the pairs of plain shift-invert and of the squared operator within the tolerance;
+    /// a shift near zero, where `T_4` would span more than `1e9`, gets a lower degree, and one
+    /// where no degree fits gets no filter; an explicit power gets none, and its own cache key.
+    #[test]
+    fn default_options_choose_a_safe_filter_with_the_same_pairs() {
+        let (k, area) = (300, 1.0);
+        let sigma = default_shift(k, area);
+        let auto = EigenOptions::with_k(k);
+        assert_eq!(
+            auto_filter(&auto, k, sigma, area),
+            Some((AUTO_FILTER_DEGREE, AUTO_FILTER_CUT))
+        );
+        // x0 = 2 (lambda_cut - sigma) / -sigma - 1, T_d(x0) = cosh(d acosh x0).
+        let span = |d: usize, sigma: f64| {
+            let x0 = 2.0 * (AUTO_FILTER_CUT * weyl_lambda(k, area) - sigma) / -sigma - 1.0;
+            (d as f64 * x0.acosh()).cosh()
+        };
+        assert!(span(4, sigma) <= AUTO_FILTER_SPAN && span(5, sigma) > AUTO_FILTER_SPAN);
+        let near = sigma / 20.0;
+        let (d, _) = auto_filter(&auto, k, near, area).unwrap();
+        assert!(d < AUTO_FILTER_DEGREE && span(d, near) <= AUTO_FILTER_SPAN);
+        assert!(span(d + 1, near) > AUTO_FILTER_SPAN);
+        assert_eq!(auto_filter(&auto, k, -1e-6, area), None);
+        let explicit = EigenOptions {
+            power: 2,
+            ..auto.clone()
+        };
+        assert_eq!(auto_filter(&explicit, k, sigma, area), None);
+        assert_ne!(explicit.cache_key(), auto.cache_key());
+
+        let mut mesh = nonrigid_mesh::primitives::torus(1.0, 0.4, 60, 30);
+        for (i, p) in mesh.positions.iter_mut().enumerate() {
+            p[0] *= 1.1 + 0.01 * ((i * 7919) % 13) as f64 / 13.0;
+        }
+        let lb = crate::laplacian::cotangent(&mesh).unwrap();
+        let k = 80;
+        let filtered = smallest_eigenpairs(&lb, &EigenOptions::with_k(k)).unwrap();
+        assert_eq!(filtered.num_converged(1e-8), k);
+        assert!(filtered.warnings.is_empty(), "{:?}", filtered.warnings);
+        for power in [1, 2] {
+            let p = smallest_eigenpairs(
+                &lb,
+                &EigenOptions {
+                    power,
+                    ..EigenOptions::with_k(k)
+                },
+            )
+            .unwrap();
+            for (a, b) in filtered.values.iter().zip(&p.values) {
+                assert!(
+                    (a - b).abs() <= 1e-7 * b.abs().max(1e-3),
+                    "power {power}: {a} vs {b}"
+                );
+            }
+        }
+    }
+
+    /// An explicit Chebyshev filter finds the pairs of plain shift-invert, within the tolerance,
     /// and a cut below `lambda_k` (half the wanted pairs damped) is caught and solved again
     /// without the filter, to the same pairs.
     #[test]
@@ -2056,7 +2176,11 @@ mod tests {
             p[0] *= 1.1 + 0.01 * ((i * 7919) % 13) as f64 / 13.0;
         }
         let lb = crate::laplacian::cotangent(&mesh).unwrap();
-        let base = smallest_eigenpairs(&lb, &EigenOptions::with_k(60)).unwrap();
+        let reference = EigenOptions {
+            power: 1,
+            ..EigenOptions::with_k(60)
+        };
+        let base = smallest_eigenpairs(&lb, &reference).unwrap();
         for (cut, what) in [(1.2, "cut above lambda_k"), (0.5, "cut below lambda_k")] {
             let opts = EigenOptions {
                 chebyshev: Some((3, cut)),
@@ -2077,7 +2201,7 @@ mod tests {
                 ..EigenOptions::with_k(60)
             }
             .cache_key(),
-            EigenOptions::with_k(60).cache_key()
+            reference.cache_key()
         );
         // The inverse of the transformation on the amplified side.
         let tr = Transform::Chebyshev {

@@ -63,12 +63,15 @@ fn auto_is_the_cotangent_solve_bit_for_bit() {
 }
 
 #[test]
-fn auto_keeps_the_cache_key_from_before_the_choice() {
+fn auto_adds_nothing_to_the_cache_key_but_the_default_filter_does() {
     let o = EigenOptions::with_k(300);
     assert_eq!(o.operator, OperatorChoice::Auto);
-    let before = "vecs-f32|EigenOptions { k: 300, sigma: None, power: 0, tol: 1e-8, \
-                  block_size: 0, max_basis: 0, max_restarts: 100, seed: 0, dense_below: 1000 }\
-                  |locking";
+    // The key from before the operator choice existed, then the default filter's suffix.
+    let base = "vecs-f32|EigenOptions { k: 300, sigma: None, power: 0, tol: 1e-8, \
+                block_size: 0, max_basis: 0, max_restarts: 100, seed: 0, dense_below: 1000 }\
+                |locking";
+    let filter = "|filter: auto 4 1.4";
+    let before = format!("{base}{filter}");
     assert_eq!(o.cache_key(), before);
     assert_eq!(primary_cache_key("h", &o), format!("h|cotangent|{before}"));
     assert_eq!(
@@ -79,11 +82,11 @@ fn auto_keeps_the_cache_key_from_before_the_choice() {
     let id = opts(300, OperatorChoice::IntrinsicDelaunay);
     assert_eq!(
         id.cache_key(),
-        format!("{before}|operator: intrinsic-delaunay")
+        format!("{base}|operator: intrinsic-delaunay{filter}")
     );
     assert_eq!(
         primary_cache_key("h", &id),
-        format!("h|robust-intrinsic-delaunay-1e-5|{before}|operator: intrinsic-delaunay")
+        format!("h|robust-intrinsic-delaunay-1e-5|{base}|operator: intrinsic-delaunay{filter}")
     );
     // Options serialised before the field existed read as Auto.
     let mut json = serde_json::to_value(&o).unwrap();

@@ -151,24 +151,36 @@ fn a_mesh_too_small_to_coarsen_is_solved_by_lanczos_without_a_warning() {
 }
 
 #[test]
-fn the_cache_key_without_locking_is_the_old_one_and_each_option_changes_it() {
-    let old = EigenOptions {
+fn the_cache_key_names_locking_the_solver_and_the_default_filter() {
+    let squared = EigenOptions {
+        locking: false,
+        power: 2,
+        ..EigenOptions::default()
+    };
+    assert_eq!(
+        squared.cache_key(),
+        "vecs-f32|EigenOptions { k: 300, sigma: None, power: 2, tol: 1e-8, block_size: 0, \
+         max_basis: 0, max_restarts: 100, seed: 0, dense_below: 1000 }"
+    );
+    let unlocked = EigenOptions {
         locking: false,
         ..EigenOptions::default()
     };
     assert_eq!(
-        old.cache_key(),
+        unlocked.cache_key(),
         "vecs-f32|EigenOptions { k: 300, sigma: None, power: 0, tol: 1e-8, block_size: 0, \
-         max_basis: 0, max_restarts: 100, seed: 0, dense_below: 1000 }"
+         max_basis: 0, max_restarts: 100, seed: 0, dense_below: 1000 }|filter: auto 4 1.4"
     );
     let lanczos = EigenOptions::default();
-    assert_eq!(lanczos.cache_key(), format!("{}|locking", old.cache_key()));
+    assert_eq!(
+        lanczos.cache_key(),
+        unlocked.cache_key().replace("|filter", "|locking|filter")
+    );
     let subspace = EigenOptions {
         solver: Solver::Subspace,
         ..EigenOptions::default()
     };
     assert_ne!(subspace.cache_key(), lanczos.cache_key());
-    assert!(subspace.cache_key().starts_with(&lanczos.cache_key()));
 }
 
 #[test]
