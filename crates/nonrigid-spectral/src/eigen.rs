@@ -40,7 +40,7 @@
 //! Large Eigenvalue Problems", 2nd ed., ch. 8). The basis, whose orthogonalisation grows with its
 //! square, is what costs; each degree costs one more solve per block.
 //!
-//! *The default, a Chebyshev filter* (`power = 0`; [`auto_filter`]): `T_d((A - s) / s)`, the
+//! *The default, a Chebyshev filter* (`power = 0`; `auto_filter`): `T_d((A - s) / s)`, the
 //! Chebyshev polynomial of degree `d` (`d` solves per step, by the three-term recurrence), with
 //! `2 s` the value of `A` at the cut `c lambda_W`, `lambda_W` Weyl's estimate `4 pi k / area`
 //! of `lambda_k`, `c` = [`AUTO_FILTER_CUT`]. The unwanted values (`lambda` above the cut) are
@@ -859,7 +859,7 @@ fn basis_size(opts: &EigenOptions, k: usize, b: usize, filtered: bool) -> usize 
     m.max(k + 2 * b)
 }
 
-/// The degree of the default Chebyshev filter (the highest it uses; see [`auto_filter`]).
+/// The degree of the default Chebyshev filter (the highest it uses; see `auto_filter`).
 pub const AUTO_FILTER_DEGREE: usize = 4;
 /// The cut of the default Chebyshev filter, in units of Weyl's estimate of `lambda_k`.
 pub const AUTO_FILTER_CUT: f64 = 1.4;
