@@ -865,8 +865,8 @@ pub const AUTO_FILTER_DEGREE: usize = 4;
 pub const AUTO_FILTER_CUT: f64 = 1.4;
 /// The largest value the default filter may reach on the spectrum, `T_d(x_0)` at `lambda = 0`:
 /// wanted values near the cut are about 1, so this bounds their relative round-off by
-/// `1e9 * eps`, about `2e-7` of the gaps the filter opens (degree 5 at the default shift,
-/// `T_5(57) = 1e10`, stalled on tori in `docs/benchmarks.md`; degree 6 stalled at `3e11`).
+/// `1e9 * eps`, about `2e-7` (degree 5 at the default shift, `T_5(57) = 1e10`, stalled on tori
+/// in `docs/benchmarks.md`, and degree 6, about `1e12`, stalled in every setting).
 const AUTO_FILTER_SPAN: f64 = 1e9;
 
 /// The filter `(degree, cut)` that `power = 0` with no explicit [`EigenOptions::chebyshev`]
