@@ -1,6 +1,7 @@
 //! `nonrigid`: the one binary. Argument parsing and wiring only; every algorithm lives in a
 //! library crate. Each subcommand has its own module with an `Args` struct and a `run` function.
 
+mod bench_cmd;
 mod cache_cmd;
 mod error;
 mod eval_cmd;
@@ -55,6 +56,9 @@ enum Command {
     /// See and bound the per-mesh cache: `du` (size per kind) and `clean`.
     #[command(subcommand)]
     Cache(cache_cmd::CacheCommand),
+    /// Benchmarks against reference implementations: `spectrum` (our eigensolver vs scipy).
+    #[command(subcommand)]
+    Bench(bench_cmd::BenchCommand),
     /// Write a perturbed copy of a database (noise, remeshing, decimation, holes, ...).
     Perturb(perturb_cmd::PerturbArgs),
     /// Every run's NN, FT and DCG against perturbation levels: robustness.html with figures.
@@ -84,6 +88,7 @@ fn main() {
         Command::Query(a) => index_cmd::run_query(a),
         Command::Serve(a) => serve_cmd::run(a),
         Command::Cache(c) => cache_cmd::run(c),
+        Command::Bench(c) => bench_cmd::run(c),
         Command::Perturb(a) => perturb_cmd::run(a),
         Command::Robustness(a) => robustness_cmd::run(a),
     };

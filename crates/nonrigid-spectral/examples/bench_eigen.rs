@@ -4,7 +4,8 @@
 //! little-endian files under `--out` for `benches/scipy_eigsh.py`, which solves the same problem
 //! with scipy's `eigsh(L, k, M=M, sigma=-0.01)` and compares.
 //!
-//! `--mesh FILE` solves a mesh file instead of the torus; `--sigma`, `--power`, `--tol`,
+//! `--mesh FILE` solves a mesh file instead of the torus, `--write-mesh FILE` saves the mesh (for
+//! `nonrigid bench spectrum`); `--sigma`, `--power`, `--tol`,
 //! `--block` and `--basis` override the solver defaults; `--chebyshev DEGREE,CUT` runs on a
 //! Chebyshev filter (`EigenOptions::chebyshev`); `--locking true|false`, `--solver lanczos,subspace` runs each
 //! listed [`Solver`] in turn (default `lanczos`) and prints the largest relative eigenvalue
@@ -77,6 +78,7 @@ fn main() {
     let mut ks = vec![100usize, 300];
     let mut out: Option<std::path::PathBuf> = None;
     let mut mesh_path: Option<std::path::PathBuf> = None;
+    let mut write_mesh: Option<std::path::PathBuf> = None;
     let mut opts = EigenOptions::default();
     let mut sigma_arg: Option<f64> = None;
     let mut solvers = vec![Solver::Lanczos];
@@ -89,6 +91,7 @@ fn main() {
             "--k" => ks = v.split(',').map(|s| s.parse().expect("--k")).collect(),
             "--out" => out = Some(v.into()),
             "--mesh" => mesh_path = Some(v.into()),
+            "--write-mesh" => write_mesh = Some(std::path::PathBuf::from(v)),
             "--block" => opts.block_size = v.parse().expect("--block"),
             "--basis" => opts.max_basis = v.parse().expect("--basis"),
             "--tol" => opts.tol = v.parse().expect("--tol"),
@@ -119,6 +122,9 @@ fn main() {
         Some(p) => nonrigid_mesh::io::read_mesh(p).expect("read mesh"),
         None => irregular_torus(n, 7),
     };
+    if let Some(p) = &write_mesh {
+        nonrigid_mesh::io::write_mesh(p, &mesh).expect("write mesh");
+    }
     let t0 = Instant::now();
     let lb = cotangent(&mesh).expect("laplacian");
     println!(

@@ -6,8 +6,8 @@
 //! Shift-invert (Ericsson and Ruhe 1980): with `sigma < 0`, `K = L - sigma M` is symmetric positive
 //! definite, and the operator `A = K^-1 M` is self-adjoint in the `M` inner product with eigenvalues
 //! `theta = 1 / (lambda - sigma)`, so the smallest `lambda` are the largest, best separated `theta`.
-//! `K` is factored once by faer's sparse Cholesky (simplicial, AMD ordering); each Lanczos step
-//! solves for a whole block of right-hand sides in one sweep of the factor
+//! `K` is factored once by faer's sparse Cholesky (supernodal, AMD ordering); each Lanczos step
+//! solves for a whole block of right-hand sides in one sweep of the factor's columns
 //! (`crate::interleaved_llt`).
 //!
 //! The Krylov basis is built by block Lanczos (Golub and Underwood 1977) with full
@@ -120,7 +120,6 @@ use faer::reborrow::{Reborrow, ReborrowMut};
 use faer::sparse::linalg::cholesky::{
     factorize_symbolic_cholesky, CholeskySymbolicParams, SymbolicCholesky,
 };
-use faer::sparse::linalg::matmul::sparse_dense_matmul;
 use faer::sparse::linalg::SupernodalThreshold;
 use faer::{Accum, Mat, MatMut, MatRef, Par, Side};
 use nonrigid_mesh::cache::DiskCache;
@@ -897,32 +896,52 @@ pub(crate) fn norm1(lb: &LaplaceBeltrami) -> f64 {
         .fold(0.0, f64::max)
 }
 
-/// True relative residuals of the columns of `x` (n x k) with eigenvalues `lambda`.
+/// True relative residuals of the columns of `x` (n x k) with eigenvalues `lambda`: columns in
+/// parallel, each `L x` row by row from the stored columns of the symmetric `L` (a gather, so no
+/// `n x k` product is allocated), each column's sums in row order whatever the thread count.
 fn true_residuals(lb: &LaplaceBeltrami, x: MatRef<'_, f64>, lambda: &[f64], l1: f64) -> Vec<f64> {
-    nonrigid_mesh::simd::with_avx2(
-        #[inline(always)]
-        || true_residuals_impl(lb, x, lambda, l1),
-    )
+    use rayon::prelude::*;
+    (0..x.ncols())
+        .into_par_iter()
+        .map(|c| {
+            nonrigid_mesh::simd::with_avx2(
+                #[inline(always)]
+                || column_residual(lb, x.col(c), lambda[c], l1),
+            )
+        })
+        .collect()
 }
 
+/// The relative residual `|L x - lambda M x| / (|L x| + |lambda| |M x| + 1e-6 |L|_1 |x|)` of one
+/// column, as [`relative_residuals`] computes it.
 #[inline(always)]
-fn true_residuals_impl(
-    lb: &LaplaceBeltrami,
-    x: MatRef<'_, f64>,
-    lambda: &[f64],
-    l1: f64,
-) -> Vec<f64> {
-    let n = lb.n();
-    let mut lx = Mat::<f64>::zeros(n, x.ncols());
-    sparse_dense_matmul(
-        lx.as_mut(),
-        Accum::Replace,
-        lb.stiffness.as_ref(),
-        x,
-        1.0,
-        Par::rayon(0),
-    );
-    relative_residuals(lx.as_ref(), x, lambda, &lb.mass, l1)
+fn column_residual(lb: &LaplaceBeltrami, x: faer::ColRef<'_, f64>, lambda: f64, l1: f64) -> f64 {
+    let l = lb.stiffness.as_ref();
+    let (cp, ri, vals) = (l.symbolic().col_ptr(), l.symbolic().row_idx(), l.val());
+    let contiguous = x.try_as_col_major().map(|c| c.as_slice());
+    let owned: Vec<f64>;
+    let x: &[f64] = match contiguous {
+        Some(s) => s,
+        None => {
+            owned = x.iter().copied().collect();
+            &owned
+        }
+    };
+    let (mut r2, mut lx2, mut mx2, mut x2) = (0.0, 0.0, 0.0, 0.0);
+    for (i, (&xi, &mi)) in x.iter().zip(&lb.mass).enumerate() {
+        let li: f64 = ri[cp[i]..cp[i + 1]]
+            .iter()
+            .zip(&vals[cp[i]..cp[i + 1]])
+            .map(|(&r, &v)| v * x[r])
+            .sum();
+        let mxi = mi * xi;
+        let r = li - lambda * mxi;
+        r2 += r * r;
+        lx2 += li * li;
+        mx2 += mxi * mxi;
+        x2 += xi * xi;
+    }
+    r2.sqrt() / (lx2.sqrt() + lambda.abs() * mx2.sqrt() + 1e-6 * l1 * x2.sqrt())
 }
 
 /// The relative true residuals of [`true_residuals`] from `lx = L x` already computed.
@@ -1110,7 +1129,7 @@ fn axpy(a: &mut [f64], r: f64, b: &[f64]) {
 
 /// The symbolic and numeric sparse Cholesky (LLT, AMD ordering; supernodal or simplicial by
 /// `supernodal`, faer's threshold, whose default lets faer choose) of the symmetric positive
-/// definite `k`, shared by the eigensolver's interleaved solves (forced simplicial) and the heat
+/// definite `k`, shared by the eigensolver's interleaved solves (forced supernodal) and the heat
 /// geodesics; errors are faer's, as text.
 pub(crate) fn llt_factor(
     k: faer::sparse::SparseColMatRef<'_, usize, f64>,
@@ -1244,12 +1263,14 @@ fn gemm_nn_sub(vt: MatRef<'_, f64>, c: MatRef<'_, f64>, w: MatMut<'_, f64>) {
 /// Rows per chunk of [`gemm_nn_sub`] (512 measured best of 512 / 1024 / 2048).
 const NN_ROW_CHUNK: usize = 512;
 
-/// The basis workspace: `V` with room for `cap` columns of length `n`, and its transpose `vt`
-/// (see [`gemm_nn_sub`]; the copy costs `n x cap` doubles and a transpose per new block).
-/// The buffers come from [`crate::scratch`] and go back there on drop: a column is always
-/// written by [`Basis::set_cols`] before it is read, so they are not cleared.
+/// The basis workspace: `V` with room for `cap` columns of length `n`, stored vertex-major (as
+/// `V^T`, `cap x n` column-major: one vertex's coefficients side by side), which the row-chunked
+/// products read contiguously ([`gemm_nn_sub`]) and faer reads as a strided `V` elsewhere. One
+/// copy instead of `V` plus its transpose: the same speed and `n x cap` doubles less (a quarter
+/// of the peak memory at 50K vertices, k = 300). The buffer comes from [`crate::scratch`] and
+/// goes back there on drop: a column is always written by [`Basis::set_cols`] before it is read,
+/// so it is not cleared.
 struct Basis<'a> {
-    v_buf: Vec<f64>,
     vt_buf: Vec<f64>,
     n: usize,
     cap: usize,
@@ -1258,7 +1279,6 @@ struct Basis<'a> {
 
 impl Drop for Basis<'_> {
     fn drop(&mut self) {
-        crate::scratch::put(std::mem::take(&mut self.v_buf));
         crate::scratch::put(std::mem::take(&mut self.vt_buf));
     }
 }
@@ -1268,7 +1288,6 @@ impl<'a> Basis<'a> {
     fn new(mass: &'a [f64], cap: usize) -> Self {
         let n = mass.len();
         Basis {
-            v_buf: crate::scratch::take(n * cap),
             vt_buf: crate::scratch::take(n * cap),
             n,
             cap,
@@ -1276,9 +1295,9 @@ impl<'a> Basis<'a> {
         }
     }
 
-    /// `V` (n x cap).
+    /// `V` (n x cap), a view of the vertex-major storage.
     fn v(&self) -> MatRef<'_, f64> {
-        MatRef::from_column_major_slice(&self.v_buf, self.n, self.cap)
+        self.vt().transpose()
     }
 
     /// `V^T` (cap x n).
@@ -1286,17 +1305,14 @@ impl<'a> Basis<'a> {
         MatRef::from_column_major_slice(&self.vt_buf, self.cap, self.n)
     }
 
-    /// Column `q` of `V`.
-    fn col(&self, q: usize) -> &[f64] {
-        &self.v_buf[q * self.n..(q + 1) * self.n]
+    /// Column `q` of `V`, copied out of the vertex-major storage.
+    fn col(&self, q: usize) -> Vec<f64> {
+        self.v().col(q).iter().copied().collect()
     }
 
     /// Writes `src` into columns `start..start + src.ncols()` of `V` (and rows of `vt`).
     fn set_cols(&mut self, start: usize, src: MatRef<'_, f64>) {
         let (n, cap) = (self.n, self.cap);
-        MatMut::from_column_major_slice_mut(&mut self.v_buf, n, cap)
-            .subcols_mut(start, src.ncols())
-            .copy_from(src);
         MatMut::from_column_major_slice_mut(&mut self.vt_buf, cap, n)
             .subrows_mut(start, src.ncols())
             .copy_from(src.transpose());
@@ -1429,8 +1445,8 @@ impl<'a> Basis<'a> {
                 DGKS_COUNT.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
                 for q in 0..j {
                     let qv = self.col(q);
-                    let rr = mdot(m, qv, wc);
-                    axpy(wc, rr, qv);
+                    let rr = mdot(m, &qv, wc);
+                    axpy(wc, rr, &qv);
                     coef[(q, c)] += rr;
                 }
                 for q in 0..c {
@@ -1450,8 +1466,8 @@ impl<'a> Basis<'a> {
                 for _ in 0..2 {
                     for q in 0..j {
                         let qv = self.col(q);
-                        let rr = mdot(m, qv, wc);
-                        axpy(wc, rr, qv);
+                        let rr = mdot(m, &qv, wc);
+                        axpy(wc, rr, &qv);
                     }
                     for q in 0..c {
                         let qv = done.col(q).try_as_col_major().unwrap().as_slice();
@@ -1523,7 +1539,7 @@ fn lanczos(
     // Diagnostic timings on stderr for the benchmark (off unless the variable is set).
     let trace = std::env::var_os("NONRIGID_EIGEN_TRACE").is_some();
     let t_start = std::time::Instant::now();
-    let (mut t_solve, mut t_orth) = (0.0f64, 0.0f64);
+    let (mut t_solve, mut t_orth, mut t_gs) = (0.0f64, 0.0f64, 0.0f64);
 
     // Room for EXTENSION_BLOCKS more blocks past `m_max` (never more than the dense-solver
     // test in `smallest_eigenpairs` allows).
@@ -1596,7 +1612,9 @@ fn lanczos(
             // when the active block is the residual block of a restart (arrowhead coupling).
             let lo = if known == kept { 0 } else { known - b };
             let mut coef = basis.project_block(lo, known + b, w.as_mut());
+            let t_gs0 = std::time::Instant::now();
             let r = basis.orthonormalize_block(known + b, &mut w, &mut coef, &orig, &mut rng);
+            t_gs += t_gs0.elapsed().as_secs_f64();
             h.as_mut()
                 .submatrix_mut(0, known, known + b, b)
                 .copy_from(&coef);
@@ -1629,7 +1647,7 @@ fn lanczos(
         // Basis full: Rayleigh-Ritz, check, thick restart.
         if trace {
             eprintln!(
-                "eigen: restart {restarts} at {:.3} s (solve {t_solve:.3}, orth {t_orth:.3}, dgks {}, second passes {})",
+                "eigen: restart {restarts} at {:.3} s (solve {t_solve:.3}, orth {t_orth:.3} of which in-block {t_gs:.3}, dgks {}, second passes {})",
                 t_start.elapsed().as_secs_f64(),
                 DGKS_COUNT.load(std::sync::atomic::Ordering::Relaxed),
                 SECOND_PASS_COUNT.load(std::sync::atomic::Ordering::Relaxed)

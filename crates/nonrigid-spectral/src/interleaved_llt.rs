@@ -1,15 +1,20 @@
 //! Sparse Cholesky solves for a block of right-hand sides stored *interleaved* (vertex-major:
 //! the `p` values of one row side by side), for the eigensolver's shift-invert steps.
 //!
-//! The factor is faer's simplicial LLT (AMD ordering); only the triangular solves are
-//! hand-written. faer solves a block four columns at a time, each column strided by `n`, so a
-//! block of 16 reads the factor four times and touches one value per cache line; a 10K-vertex
-//! mesh spent about 30% of its eigen-solve there (perf). Here one sweep over the factor updates
-//! all `p` right-hand sides of a row with contiguous vector operations, and the mass weighting
-//! between the two solves of the squared operator happens in the permuted, interleaved order, so
-//! the block is gathered and scattered once per step. The kernels are compiled for AVX-512 or
-//! AVX2 when the CPU has them ([`nonrigid_mesh::simd::with_wide_simd`]; no FMA contraction, so
-//! the arithmetic is the plain multiply-then-subtract of the portable path).
+//! The factor is faer's supernodal LLT (AMD ordering), copied into compressed columns without
+//! the exact zeros of its relaxed supernodes; only the triangular solves are hand-written.
+//! faer's supernodal factorisation is several times faster than its simplicial one on mesh
+//! Laplacians, but its dense-block solves and a supernodal variant of ours were slower than
+//! column sweeps on these narrow supernodes. faer solves a block four columns at a time, each
+//! column strided by `n`, so a block of 16 reads the factor four times and touches one value
+//! per cache line; a 10K-vertex mesh spent about 30% of its eigen-solve there (perf). Here one
+//! sweep over the factor updates all `p` right-hand sides of a row with contiguous vector
+//! operations, and the mass weighting between the two solves of the squared operator happens in
+//! the permuted, interleaved order, so the block is gathered and scattered once per step. The
+//! kernels are compiled for AVX-512 or AVX2 when the CPU has them
+//! ([`nonrigid_mesh::simd::with_wide_simd`]; no FMA contraction, so the arithmetic is the plain
+//! multiply-then-subtract of the portable path), with unchecked indexing on the invariants that
+//! [`InterleavedLlt::new`] verifies.
 
 use faer::reborrow::{Reborrow, ReborrowMut};
 use faer::sparse::linalg::cholesky::SymbolicCholeskyRaw;
@@ -44,34 +49,84 @@ impl InterleavedLlt {
         if n > u32::MAX as usize {
             return Err(format!("{n} rows exceed the 32-bit row index"));
         }
+        // Supernodal (dense blocks) for speed; the solves run on its columns, compressed.
         let (symbolic, values) =
-            crate::eigen::llt_factor(k, Par::Seq, SupernodalThreshold::FORCE_SIMPLICIAL)?;
-        let SymbolicCholeskyRaw::Simplicial(s) = symbolic.raw() else {
-            return Err("faer returned a supernodal factor where simplicial was forced".into());
-        };
-        let (cp, ri) = (s.col_ptr(), s.row_idx());
+            crate::eigen::llt_factor(k, Par::Seq, SupernodalThreshold::FORCE_SUPERNODAL)?;
         let mut col_ptr = Vec::with_capacity(n + 1);
         let mut row_idx = Vec::with_capacity(values.len().saturating_sub(n));
         let mut vals = Vec::with_capacity(values.len().saturating_sub(n));
         let mut inv_diag = Vec::with_capacity(n);
         col_ptr.push(0);
-        for j in 0..n {
-            let (a, b) = (cp[j], cp[j + 1]);
-            // faer stores the diagonal first in each column.
-            if a == b || ri[a] != j {
-                return Err(format!(
-                    "column {j} of the factor does not start at its diagonal"
-                ));
-            }
-            inv_diag.push(values[a].recip());
-            for p in a + 1..b {
-                if ri[p] <= j {
-                    return Err(format!("column {j} of the factor is not strictly lower"));
+        match symbolic.raw() {
+            SymbolicCholeskyRaw::Simplicial(s) => {
+                let (cp, ri) = (s.col_ptr(), s.row_idx());
+                for j in 0..n {
+                    let (a, b) = (cp[j], cp[j + 1]);
+                    // faer stores the diagonal first in each column.
+                    if a == b || ri[a] != j {
+                        return Err(format!(
+                            "column {j} of the factor does not start at its diagonal"
+                        ));
+                    }
+                    inv_diag.push(values[a].recip());
+                    for p in a + 1..b {
+                        if ri[p] <= j || ri[p] >= n {
+                            return Err(format!("column {j} of the factor is not strictly lower"));
+                        }
+                        if values[p] != 0.0 {
+                            row_idx.push(ri[p] as u32);
+                            vals.push(values[p]);
+                        }
+                    }
+                    col_ptr.push(row_idx.len());
                 }
-                row_idx.push(ri[p] as u32);
-                vals.push(values[p]);
             }
-            col_ptr.push(row_idx.len());
+            SymbolicCholeskyRaw::Supernodal(s) => {
+                // Supernode `t` holds columns `begin..end` as a dense column-major block: its
+                // first `end - begin` rows are those columns' diagonal block (lower triangle),
+                // the others the rows `row_idx[col_ptr_for_row_idx[t]..]`, all past `end`.
+                let (begin, end) = (s.supernode_begin(), s.supernode_end());
+                let (rp, vp, ri) = (s.col_ptr_for_row_idx(), s.col_ptr_for_val(), s.row_idx());
+                for t in 0..s.n_supernodes() {
+                    let (b0, b1) = (begin[t], end[t]);
+                    let ncols = b1 - b0;
+                    let block = &values[vp[t]..vp[t + 1]];
+                    if ncols == 0
+                        || b1 > n
+                        || block.len() % ncols != 0
+                        || block.len() / ncols < ncols
+                    {
+                        return Err(format!("supernode {t} of the factor has a malformed block"));
+                    }
+                    let nrows = block.len() / ncols;
+                    let pattern_rows = &ri[rp[t]..rp[t] + (nrows - ncols)];
+                    if pattern_rows.iter().any(|&r| r < b1 || r >= n) {
+                        return Err(format!("supernode {t} of the factor has rows out of order"));
+                    }
+                    for c in 0..ncols {
+                        let col = &block[c * nrows..(c + 1) * nrows];
+                        inv_diag.push(col[c].recip());
+                        for (r, &v) in col.iter().enumerate().skip(c + 1) {
+                            if v != 0.0 {
+                                let row = if r < ncols {
+                                    b0 + r
+                                } else {
+                                    pattern_rows[r - ncols]
+                                };
+                                row_idx.push(row as u32);
+                                vals.push(v);
+                            }
+                        }
+                        col_ptr.push(row_idx.len());
+                    }
+                }
+                if inv_diag.len() != n {
+                    return Err(format!(
+                        "the factor's supernodes cover {} of {n} columns",
+                        inv_diag.len()
+                    ));
+                }
+            }
         }
         let perm: Vec<u32> = match symbolic.perm() {
             Some(p) => p.arrays().0.iter().map(|&i| i as u32).collect(),
@@ -228,39 +283,66 @@ impl InterleavedLlt {
     }
 
     /// Forward then backward substitution with `P` right-hand sides known at compile time.
+    /// Indexing is unchecked: `new` verified that every stored row index `i` of column `j`
+    /// satisfies `j < i < n`, so row `i`'s `P` values lie inside the `n * P` slice.
+    // The lane loops index a local array and a raw row pointer in step, which an iterator
+    // over one of them would not express.
+    #[allow(clippy::needless_range_loop)]
     #[inline(always)]
     fn solve_fixed<const P: usize>(&self, y: &mut [f64]) {
         let n = self.n;
+        assert_eq!(y.len(), n * P);
+        let base = y.as_mut_ptr();
         for j in 0..n {
-            let (head, tail) = y.split_at_mut((j + 1) * P);
-            let yj: &mut [f64; P] = (&mut head[j * P..]).try_into().unwrap();
-            let d = self.inv_diag[j];
-            yj.iter_mut().for_each(|x| *x *= d);
-            let yj = *yj;
-            for q in self.col_ptr[j]..self.col_ptr[j + 1] {
-                let at = (self.row_idx[q] as usize - j - 1) * P;
-                let l = self.vals[q];
-                let yi: &mut [f64; P] = (&mut tail[at..at + P]).try_into().unwrap();
+            // SAFETY: j < n, so row j's P values are in bounds; rows i > j touched below are
+            // distinct from row j, so the copy `yj` and the writes do not alias.
+            unsafe {
+                let d = *self.inv_diag.get_unchecked(j);
+                let pj = base.add(j * P);
+                let mut yj = [0.0f64; P];
                 for r in 0..P {
-                    yi[r] -= l * yj[r];
+                    let v = *pj.add(r) * d;
+                    *pj.add(r) = v;
+                    yj[r] = v;
+                }
+                let (a, b) = (
+                    *self.col_ptr.get_unchecked(j),
+                    *self.col_ptr.get_unchecked(j + 1),
+                );
+                for q in a..b {
+                    let i = *self.row_idx.get_unchecked(q) as usize;
+                    let l = *self.vals.get_unchecked(q);
+                    let pi = base.add(i * P);
+                    for r in 0..P {
+                        *pi.add(r) -= l * yj[r];
+                    }
                 }
             }
         }
         for j in (0..n).rev() {
-            let (head, tail) = y.split_at_mut((j + 1) * P);
-            let yj: &mut [f64; P] = (&mut head[j * P..]).try_into().unwrap();
-            let mut acc = *yj;
-            for q in self.col_ptr[j]..self.col_ptr[j + 1] {
-                let at = (self.row_idx[q] as usize - j - 1) * P;
-                let l = self.vals[q];
-                let yi: &[f64; P] = (&tail[at..at + P]).try_into().unwrap();
+            // SAFETY: as above.
+            unsafe {
+                let pj = base.add(j * P);
+                let mut acc = [0.0f64; P];
                 for r in 0..P {
-                    acc[r] -= l * yi[r];
+                    acc[r] = *pj.add(r);
                 }
-            }
-            let d = self.inv_diag[j];
-            for r in 0..P {
-                yj[r] = acc[r] * d;
+                let (a, b) = (
+                    *self.col_ptr.get_unchecked(j),
+                    *self.col_ptr.get_unchecked(j + 1),
+                );
+                for q in a..b {
+                    let i = *self.row_idx.get_unchecked(q) as usize;
+                    let l = *self.vals.get_unchecked(q);
+                    let pi = base.add(i * P);
+                    for r in 0..P {
+                        acc[r] -= l * *pi.add(r);
+                    }
+                }
+                let d = *self.inv_diag.get_unchecked(j);
+                for r in 0..P {
+                    *pj.add(r) = acc[r] * d;
+                }
             }
         }
     }
@@ -366,6 +448,58 @@ mod tests {
                     .fold(0.0f64, f64::max);
                 assert!(err < 1e-10, "p = {p}, power = {power}: error {err}");
             }
+        }
+    }
+
+    /// The 5-point Laplacian of an `m x m` grid plus `shift` times the identity: SPD, with the
+    /// wide supernodes (separators) and relaxed blocks of a mesh operator.
+    fn grid_laplacian(m: usize, shift: f64) -> SparseColMat<usize, f64> {
+        let mut t = Vec::new();
+        let id = |x: usize, y: usize| x + m * y;
+        for y in 0..m {
+            for x in 0..m {
+                let mut deg = 0.0;
+                for (dx, dy) in [(1i64, 0i64), (-1, 0), (0, 1), (0, -1)] {
+                    let (nx, ny) = (x as i64 + dx, y as i64 + dy);
+                    if nx >= 0 && ny >= 0 && (nx as usize) < m && (ny as usize) < m {
+                        t.push(Triplet::new(id(x, y), id(nx as usize, ny as usize), -1.0));
+                        deg += 1.0;
+                    }
+                }
+                t.push(Triplet::new(id(x, y), id(x, y), deg + shift));
+            }
+        }
+        SparseColMat::try_new_from_triplets(m * m, m * m, &t).unwrap()
+    }
+
+    #[test]
+    fn supernodal_factor_solves_a_grid_laplacian_exactly() {
+        let m = 40;
+        let n = m * m;
+        let k = grid_laplacian(m, 0.05);
+        let weights: Vec<f64> = (0..n).map(|i| 1.0 + (i % 3) as f64 * 0.5).collect();
+        let f = InterleavedLlt::new(k.as_ref(), &weights).unwrap();
+        // Fill-in: more entries than the matrix's lower triangle, fewer than dense.
+        assert!(f.nnz() > 3 * n && f.nnz() < n * n / 4, "{}", f.nnz());
+        for &p in &[8usize, 5] {
+            let x0 = Mat::<f64>::from_fn(n, p, |i, r| ((i * 31 + r * 17) % 23) as f64 - 11.0);
+            let mut x = x0.clone();
+            f.apply(x.as_mut(), 1);
+            // K x = D x0 for x = K^-1 D x0.
+            let mut kx = Mat::<f64>::zeros(n, p);
+            faer::sparse::linalg::matmul::sparse_dense_matmul(
+                kx.as_mut(),
+                faer::Accum::Replace,
+                k.as_ref(),
+                x.as_ref(),
+                1.0,
+                Par::Seq,
+            );
+            let err = (0..p)
+                .flat_map(|r| (0..n).map(move |i| (i, r)))
+                .map(|(i, r)| (kx[(i, r)] - weights[i] * x0[(i, r)]).abs())
+                .fold(0.0f64, f64::max);
+            assert!(err < 1e-9, "p = {p}: error {err}");
         }
     }
 

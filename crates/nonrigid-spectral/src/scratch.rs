@@ -27,8 +27,12 @@ pub(crate) fn take(len: usize) -> Vec<f64> {
         .unwrap_or_default();
     if v.len() >= len {
         v.truncate(len);
-    } else {
+    } else if v.capacity() >= len {
         v.resize(len, 0.0);
+    } else {
+        // A fresh zeroed allocation (calloc: large ones come as untouched zero pages, faulted in
+        // as they are first written) instead of growing and filling the old one.
+        v = vec![0.0; len];
     }
     v
 }

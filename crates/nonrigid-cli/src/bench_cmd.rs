@@ -1,0 +1,386 @@
+//! `nonrigid bench spectrum`: our eigensolver against scipy's `eigsh` on the same operator, back
+//! to back in one run. For each mesh the operator the spectral runs would use (cotangent, or the
+//! robust intrinsic Delaunay one for a hazardous mesh) is solved for each `k` by
+//! [`smallest_eigenpairs`], then by `eigsh(L, k, M=M, sigma=-0.01)` through the repository's
+//! `scipy_eigsh.py` (embedded in the binary, run with the interpreter `--python` names). Both
+//! times are the solve alone (our factorisation included, the operator's assembly excluded); the
+//! machine's one-minute load is read before and after each pair, because a shared machine
+//! distorts the ratio (scipy's threaded BLAS loses more to a busy machine than our solver does).
+
+use crate::error::bad_input;
+use nonrigid_mesh::io::read_mesh;
+use nonrigid_spectral::eigen::{smallest_eigenpairs, EigenOptions};
+use nonrigid_spectral::laplacian::{operator_for, LaplaceBeltrami, OperatorChoice};
+use serde::Serialize;
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use std::time::Instant;
+
+/// The reference script, so that an installed binary needs no checkout.
+const SCIPY_SCRIPT: &str = include_str!("../../nonrigid-spectral/benches/scipy_eigsh.py");
+
+/// Largest relative eigenvalue difference to scipy the benchmark accepts as agreement.
+const AGREEMENT: f64 = 1e-6;
+
+/// `nonrigid bench` subcommands.
+#[derive(clap::Subcommand)]
+pub enum BenchCommand {
+    /// Our eigensolver against scipy's `eigsh` (shift-invert, sigma = -0.01) on the same operator
+    /// of each mesh, back to back: both times, the ratio, eigenvalue agreement, residuals, load.
+    Spectrum(SpectrumBenchArgs),
+}
+
+/// Arguments of `nonrigid bench spectrum`.
+#[derive(clap::Args)]
+pub struct SpectrumBenchArgs {
+    /// Mesh files.
+    #[arg(required = true)]
+    meshes: Vec<PathBuf>,
+    /// Numbers of eigenpairs, comma-separated.
+    #[arg(long, value_delimiter = ',', default_values_t = [100usize, 300])]
+    k: Vec<usize>,
+    /// Python interpreter with numpy and scipy (default: `$NONRIGID_PYTHON`, else `python3`).
+    #[arg(long)]
+    python: Option<PathBuf>,
+    /// Time our solver only.
+    #[arg(long)]
+    no_scipy: bool,
+    /// Solve each case this many times on each side; the fastest counts.
+    #[arg(long, default_value_t = 1)]
+    repeat: usize,
+    /// Also write the results as JSON to this file.
+    #[arg(long)]
+    json: Option<PathBuf>,
+}
+
+/// One mesh and `k`: both solvers' figures.
+#[derive(Serialize)]
+struct BenchRow {
+    mesh: String,
+    vertices: usize,
+    operator: String,
+    k: usize,
+    /// Our solve, seconds (fastest of `repeat`).
+    nonrigid_seconds: f64,
+    /// Our largest relative residual `|L x - lambda M x| / (|L|_1 |x|)`.
+    max_residual: f64,
+    /// Our pairs within the tolerance.
+    converged: usize,
+    /// scipy's `eigsh` call, seconds (fastest of `repeat`), when it ran.
+    scipy_seconds: Option<f64>,
+    /// `scipy_seconds / nonrigid_seconds`.
+    ratio: Option<f64>,
+    /// Largest `|ours - scipy| / max(|scipy|, 1e-8 max|scipy|)` over the pairs.
+    max_rel_diff: Option<f64>,
+    /// One-minute load average before and after the pair (`/proc/loadavg`).
+    load_before: Option<f64>,
+    load_after: Option<f64>,
+}
+
+/// The JSON file's content.
+#[derive(Serialize)]
+struct BenchReport<'a> {
+    threads: usize,
+    scipy: Option<&'a str>,
+    scipy_skipped: Option<&'a str>,
+    rows: &'a [BenchRow],
+}
+
+/// Runs `nonrigid bench ...`.
+pub fn run(c: BenchCommand) -> anyhow::Result<()> {
+    match c {
+        BenchCommand::Spectrum(a) => run_spectrum(a),
+    }
+}
+
+/// The one-minute load average, where the system reports one.
+fn load_average() -> Option<f64> {
+    std::fs::read_to_string("/proc/loadavg")
+        .ok()?
+        .split_whitespace()
+        .next()?
+        .parse()
+        .ok()
+}
+
+/// scipy's version from `python`, or why it cannot be used.
+fn probe_scipy(python: &Path) -> Result<String, String> {
+    let out = Command::new(python)
+        .args(["-c", "import numpy, scipy; print(scipy.__version__)"])
+        .output()
+        .map_err(|e| format!("could not run {}: {e}", python.display()))?;
+    if !out.status.success() {
+        let err = String::from_utf8_lossy(&out.stderr);
+        let last = err.lines().last().unwrap_or("").trim().to_string();
+        return Err(format!(
+            "{} cannot import numpy and scipy ({last})",
+            python.display()
+        ));
+    }
+    Ok(String::from_utf8_lossy(&out.stdout).trim().to_string())
+}
+
+/// A folder under the system temp dir for the operator and the script, removed on drop.
+struct Scratch(PathBuf);
+
+impl Scratch {
+    fn new() -> anyhow::Result<Scratch> {
+        let p = std::env::temp_dir().join(format!("nonrigid-bench-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&p);
+        std::fs::create_dir_all(&p)
+            .map_err(|e| anyhow::anyhow!("cannot create {}: {e}", p.display()))?;
+        Ok(Scratch(p))
+    }
+}
+
+impl Drop for Scratch {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_dir_all(&self.0);
+    }
+}
+
+/// Writes `L` as COO triplets and the lumped mass, little-endian, as `scipy_eigsh.py` reads them.
+fn write_pencil(dir: &Path, lb: &LaplaceBeltrami) -> anyhow::Result<()> {
+    let l = lb.stiffness.as_ref();
+    let (cp, ri) = (l.symbolic().col_ptr(), l.symbolic().row_idx());
+    let (mut rows, mut cols) = (Vec::new(), Vec::new());
+    for j in 0..lb.n() {
+        for &r in &ri[cp[j]..cp[j + 1]] {
+            rows.extend_from_slice(&(r as i64).to_le_bytes());
+            cols.extend_from_slice(&(j as i64).to_le_bytes());
+        }
+    }
+    let f64s = |v: &[f64]| v.iter().flat_map(|x| x.to_le_bytes()).collect::<Vec<u8>>();
+    for (name, bytes) in [
+        ("rows.i64", rows),
+        ("cols.i64", cols),
+        ("vals.f64", f64s(l.val())),
+        ("mass.f64", f64s(&lb.mass)),
+    ] {
+        let path = dir.join(name);
+        std::fs::write(&path, bytes)
+            .map_err(|e| anyhow::anyhow!("cannot write {}: {e}", path.display()))?;
+    }
+    Ok(())
+}
+
+/// What `scipy_eigsh.py --json` prints for one `k`.
+#[derive(serde::Deserialize)]
+struct ScipyResult {
+    seconds: f64,
+    eigenvalues: Vec<f64>,
+}
+
+/// scipy's fastest of `repeat` solves for `k` pairs of the pencil in `dir`.
+fn run_scipy(
+    python: &Path,
+    script: &Path,
+    dir: &Path,
+    k: usize,
+    repeat: usize,
+) -> Result<ScipyResult, String> {
+    let out = Command::new(python)
+        .arg(script)
+        .arg(dir)
+        .arg(k.to_string())
+        .args(["--json", "--repeat", &repeat.to_string()])
+        .output()
+        .map_err(|e| format!("could not run {}: {e}", python.display()))?;
+    if !out.status.success() {
+        let err = String::from_utf8_lossy(&out.stderr);
+        let last = err.lines().last().unwrap_or("").trim().to_string();
+        return Err(format!("scipy_eigsh.py failed for k = {k}: {last}"));
+    }
+    let text = String::from_utf8_lossy(&out.stdout);
+    serde_json::from_str(text.trim())
+        .map_err(|e| format!("scipy_eigsh.py printed no result for k = {k}: {e}"))
+}
+
+/// Largest relative difference of two ascending spectra, each value scaled by
+/// `max(|reference|, 1e-8 max |reference|)` so that the zero eigenvalue compares absolutely.
+fn max_relative_difference(ours: &[f64], reference: &[f64]) -> f64 {
+    let top = reference.iter().fold(0.0f64, |a, &x| a.max(x.abs()));
+    ours.iter()
+        .zip(reference)
+        .map(|(&a, &b)| (a - b).abs() / b.abs().max(1e-8 * top).max(f64::MIN_POSITIVE))
+        .fold(0.0, f64::max)
+}
+
+fn fmt_opt(x: Option<f64>, f: impl Fn(f64) -> String) -> String {
+    x.map(f).unwrap_or_else(|| "-".into())
+}
+
+/// Runs `nonrigid bench spectrum`.
+fn run_spectrum(args: SpectrumBenchArgs) -> anyhow::Result<()> {
+    if args.k.is_empty() || args.k.contains(&0) {
+        return Err(bad_input("--k: every number of pairs must be at least 1"));
+    }
+    let repeat = args.repeat.max(1);
+    // Every mesh is read and its operator built before anything is timed, so a bad file stops
+    // the benchmark at once, naming itself.
+    let mut cases = Vec::new();
+    for path in &args.meshes {
+        let mesh = read_mesh(path).map_err(bad_input)?;
+        let (lb, kind, _) = operator_for(&mesh, OperatorChoice::Auto)
+            .map_err(|e| bad_input(format!("{}: {e}", path.display())))?;
+        cases.push((path.clone(), lb, kind));
+    }
+    let python = args
+        .python
+        .clone()
+        .or_else(|| std::env::var_os("NONRIGID_PYTHON").map(PathBuf::from))
+        .unwrap_or_else(|| PathBuf::from("python3"));
+    let scipy = if args.no_scipy {
+        Err("--no-scipy".to_string())
+    } else {
+        probe_scipy(&python)
+    };
+    let threads = rayon::current_num_threads();
+    match &scipy {
+        Ok(v) => println!(
+            "nonrigid on {threads} threads against scipy {v} eigsh(L, k, M=M, sigma=-0.01) ({}); \
+             solve times only, the fastest of {repeat}",
+            python.display()
+        ),
+        Err(why) => println!("scipy reference skipped: {why}; nonrigid on {threads} threads"),
+    }
+    let scratch = Scratch::new()?;
+    let script = scratch.0.join("scipy_eigsh.py");
+    std::fs::write(&script, SCIPY_SCRIPT)
+        .map_err(|e| anyhow::anyhow!("cannot write {}: {e}", script.display()))?;
+    println!(
+        "{:<24} {:>8} {:<10} {:>5} {:>11} {:>9} {:>7} {:>12} {:>12} {:>11}",
+        "mesh",
+        "vertices",
+        "operator",
+        "k",
+        "nonrigid s",
+        "scipy s",
+        "ratio",
+        "max rel diff",
+        "max residual",
+        "load before/after"
+    );
+    let mut rows = Vec::new();
+    let mut disagreements = Vec::new();
+    for (path, lb, kind) in &cases {
+        let n = lb.n();
+        if scipy.is_ok() {
+            write_pencil(&scratch.0, lb)?;
+        }
+        for &k in &args.k {
+            // eigsh's shift-invert mode needs k < n.
+            if k + 1 >= n {
+                println!(
+                    "{:<24} {n:>8} skipped k = {k}: at least k + 2 vertices needed",
+                    path.display()
+                );
+                continue;
+            }
+            let load_before = load_average();
+            let opts = EigenOptions::with_k(k);
+            let mut best: Option<(f64, nonrigid_spectral::eigen::EigenPairs)> = None;
+            for _ in 0..repeat {
+                let t = Instant::now();
+                let p = smallest_eigenpairs(lb, &opts)
+                    .map_err(|e| anyhow::anyhow!("{}: k = {k}: {e}", path.display()))?;
+                let s = t.elapsed().as_secs_f64();
+                if best.as_ref().is_none_or(|(b, _)| s < *b) {
+                    best = Some((s, p));
+                }
+            }
+            let (ours_s, pairs) = best.expect("repeat is at least 1");
+            let reference = match &scipy {
+                Ok(_) => match run_scipy(&python, &script, &scratch.0, k, repeat) {
+                    Ok(r) => Some(r),
+                    Err(why) => {
+                        eprintln!("warning: {}: {why}", path.display());
+                        None
+                    }
+                },
+                Err(_) => None,
+            };
+            let load_after = load_average();
+            let scipy_s = reference.as_ref().map(|r| r.seconds);
+            let diff = reference
+                .as_ref()
+                .map(|r| max_relative_difference(&pairs.values, &r.eigenvalues));
+            if let Some(d) = diff {
+                if d.is_nan() || d > AGREEMENT {
+                    disagreements.push(format!("{} k = {k}: {d:.2e}", path.display()));
+                }
+            }
+            let row = BenchRow {
+                mesh: path.display().to_string(),
+                vertices: n,
+                operator: kind.name().to_string(),
+                k,
+                nonrigid_seconds: ours_s,
+                max_residual: pairs.max_residual,
+                converged: pairs.num_converged(opts.tol),
+                scipy_seconds: scipy_s,
+                ratio: scipy_s.map(|s| s / ours_s),
+                max_rel_diff: diff,
+                load_before,
+                load_after,
+            };
+            let mut out = std::io::stdout().lock();
+            writeln!(
+                out,
+                "{:<24} {:>8} {:<10} {:>5} {:>11.3} {:>9} {:>7} {:>12} {:>12.2e} {:>11}",
+                row.mesh,
+                n,
+                if row.operator == "cotangent" {
+                    "cotangent"
+                } else {
+                    "robust"
+                },
+                k,
+                ours_s,
+                fmt_opt(scipy_s, |s| format!("{s:.3}")),
+                fmt_opt(row.ratio, |r| format!("{r:.2}x")),
+                fmt_opt(diff, |d| format!("{d:.2e}")),
+                row.max_residual,
+                format!(
+                    "{}/{}",
+                    fmt_opt(load_before, |l| format!("{l:.2}")),
+                    fmt_opt(load_after, |l| format!("{l:.2}"))
+                )
+            )?;
+            out.flush()?;
+            rows.push(row);
+        }
+    }
+    if let Some(path) = &args.json {
+        let report = BenchReport {
+            threads,
+            scipy: scipy.as_ref().ok().map(String::as_str),
+            scipy_skipped: scipy.as_ref().err().map(String::as_str),
+            rows: &rows,
+        };
+        nonrigid_mesh::cache::write_atomic(path, &serde_json::to_vec_pretty(&report)?)
+            .map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
+    }
+    if !disagreements.is_empty() {
+        anyhow::bail!(
+            "eigenvalues differ from scipy's by more than {AGREEMENT:e} relative: {}",
+            disagreements.join(", ")
+        );
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::max_relative_difference;
+
+    #[test]
+    fn relative_difference_scales_each_value_and_treats_zero_absolutely() {
+        // 1e-9 off at 1.0 is 1e-9 relative; 1e-12 off at zero is measured against 1e-8 * 4.
+        let d = max_relative_difference(&[1e-12, 1.0 + 1e-9, 4.0], &[0.0, 1.0, 4.0]);
+        assert!((d - 1e-9).abs() < 1e-15, "{d}");
+        let d = max_relative_difference(&[2e-8, 1.0, 4.0], &[0.0, 1.0, 4.0]);
+        assert!((d - 2e-8 / 4e-8).abs() < 1e-12, "{d}");
+    }
+}

@@ -1,0 +1,146 @@
+//! `nonrigid bench spectrum` through the binary: without scipy it times our solver and says the
+//! reference was skipped; with the interpreter `NONRIGID_TEST_PYTHON` names (required in CI) it
+//! runs scipy's `eigsh` on the same operator and the two spectra agree; a bad mesh or `--k 0` is a
+//! clear error before anything is timed.
+
+use nonrigid_mesh::primitives::torus;
+use std::path::Path;
+use std::process::Command;
+
+mod common;
+use common::TempDir;
+
+fn nonrigid() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_nonrigid"))
+}
+
+/// A slightly irregular torus (no repeated eigenvalues) of 24 x 12 vertices.
+fn write_torus(path: &Path) {
+    let mut m = torus(1.0, 0.4, 24, 12);
+    for (i, p) in m.positions.iter_mut().enumerate() {
+        p[0] *= 1.15;
+        p[2] *= 0.9 + 0.1 * p[1];
+        p[1] += 0.01 * ((i * 7919 % 97) as f64 / 97.0 - 0.5);
+    }
+    nonrigid_mesh::io::write_mesh(path, &m).unwrap();
+}
+
+fn json_of(path: &Path) -> serde_json::Value {
+    serde_json::from_slice(&std::fs::read(path).unwrap()).unwrap()
+}
+
+#[test]
+fn without_scipy_it_times_our_solver_and_says_the_reference_was_skipped() {
+    let dir = TempDir::new();
+    let mesh = dir.path().join("torus.off");
+    write_torus(&mesh);
+    let json = dir.path().join("bench.json");
+    let out = nonrigid()
+        .args(["bench", "spectrum"])
+        .arg(&mesh)
+        .args(["--k", "10,30", "--python", "/nonexistent/python3", "--json"])
+        .arg(&json)
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{stdout}\n{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(stdout.contains("scipy reference skipped"), "{stdout}");
+    let report = json_of(&json);
+    let rows = report["rows"].as_array().unwrap();
+    assert_eq!(rows.len(), 2);
+    for (row, k) in rows.iter().zip([10, 30]) {
+        assert_eq!(row["k"], k);
+        assert_eq!(row["vertices"], 288);
+        assert_eq!(row["operator"], "cotangent");
+        assert_eq!(row["converged"], k);
+        assert!(row["nonrigid_seconds"].as_f64().unwrap() > 0.0);
+        assert!(row["max_residual"].as_f64().unwrap() <= 1e-8);
+        assert!(row["scipy_seconds"].is_null() && row["ratio"].is_null());
+    }
+    assert!(report["scipy_skipped"]
+        .as_str()
+        .unwrap()
+        .contains("/nonexistent/python3"));
+}
+
+#[test]
+fn with_scipy_both_solvers_run_on_the_same_operator_and_agree() {
+    let python = match std::env::var("NONRIGID_TEST_PYTHON") {
+        Ok(p) if !p.is_empty() => p,
+        _ => {
+            assert!(
+                std::env::var("CI").map_or(true, |v| v != "true"),
+                "CI=true but NONRIGID_TEST_PYTHON is not set"
+            );
+            eprintln!("NONRIGID_TEST_PYTHON not set: skipping the scipy comparison");
+            return;
+        }
+    };
+    let dir = TempDir::new();
+    let mesh = dir.path().join("torus.off");
+    write_torus(&mesh);
+    let json = dir.path().join("bench.json");
+    let out = nonrigid()
+        .args(["bench", "spectrum"])
+        .arg(&mesh)
+        .args(["--k", "40", "--repeat", "2", "--python", &python, "--json"])
+        .arg(&json)
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{stdout}\n{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let report = json_of(&json);
+    assert!(
+        report["scipy"].as_str().unwrap().starts_with('1'),
+        "{report}"
+    );
+    let row = &report["rows"][0];
+    let (ours, theirs) = (
+        row["nonrigid_seconds"].as_f64().unwrap(),
+        row["scipy_seconds"].as_f64().unwrap(),
+    );
+    assert!(theirs > 0.0);
+    assert!((row["ratio"].as_f64().unwrap() - theirs / ours).abs() < 1e-9 * theirs / ours);
+    let diff = row["max_rel_diff"].as_f64().unwrap();
+    assert!(diff <= 1e-6, "eigenvalues differ from scipy's by {diff:e}");
+    assert!(stdout.contains(&format!("{diff:.2e}")), "{stdout}");
+}
+
+#[test]
+fn a_bad_mesh_or_k_zero_is_a_clear_error_before_any_timing() {
+    let dir = TempDir::new();
+    let good = dir.path().join("torus.off");
+    write_torus(&good);
+    let bad = dir.path().join("broken.off");
+    std::fs::write(&bad, "OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1 7\n").unwrap();
+    let out = nonrigid()
+        .args(["bench", "spectrum"])
+        .arg(&good)
+        .arg(&bad)
+        .args(["--no-scipy"])
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(stderr.contains("broken.off"), "{stderr}");
+    assert!(
+        !String::from_utf8_lossy(&out.stdout).contains("torus.off"),
+        "nothing is timed before every mesh is read"
+    );
+    let out = nonrigid()
+        .args(["bench", "spectrum"])
+        .arg(&good)
+        .args(["--k", "0", "--no-scipy"])
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("--k"));
+}
