@@ -377,10 +377,13 @@ mod tests {
 
     #[test]
     fn relative_difference_scales_each_value_and_treats_zero_absolutely() {
-        // 1e-9 off at 1.0 is 1e-9 relative; 1e-12 off at zero is measured against 1e-8 * 4.
-        let d = max_relative_difference(&[1e-12, 1.0 + 1e-9, 4.0], &[0.0, 1.0, 4.0]);
+        // 1e-9 off at 1.0 is 1e-9 relative.
+        let d = max_relative_difference(&[1.0 + 1e-9, 2.0, 4.0], &[1.0, 2.0, 4.0]);
         assert!((d - 1e-9).abs() < 1e-15, "{d}");
-        let d = max_relative_difference(&[2e-8, 1.0, 4.0], &[0.0, 1.0, 4.0]);
-        assert!((d - 2e-8 / 4e-8).abs() < 1e-12, "{d}");
+        // 1e-12 off at zero is measured against 1e-8 times the largest value, 4.
+        let d = max_relative_difference(&[1e-12, 1.0, 4.0], &[0.0, 1.0, 4.0]);
+        assert!((d - 1e-12 / 4e-8).abs() < 1e-12, "{d}");
+        // Identical spectra differ by nothing.
+        assert_eq!(max_relative_difference(&[0.0, 3.0], &[0.0, 3.0]), 0.0);
     }
 }
