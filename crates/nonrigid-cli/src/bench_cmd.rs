@@ -10,7 +10,7 @@
 use crate::error::bad_input;
 use nonrigid_mesh::io::read_mesh;
 use nonrigid_spectral::eigen::{smallest_eigenpairs, EigenOptions};
-use nonrigid_spectral::laplacian::{operator_for, LaplaceBeltrami, OperatorChoice};
+use nonrigid_spectral::laplacian::{operator_for, OperatorChoice, OperatorKind};
 use serde::Serialize;
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -104,21 +104,27 @@ fn load_average() -> Option<f64> {
         .ok()
 }
 
-/// scipy's version from `python`, or why it cannot be used.
-fn probe_scipy(python: &Path) -> Result<String, String> {
-    let out = Command::new(python)
-        .args(["-c", "import numpy, scipy; print(scipy.__version__)"])
+/// Runs `cmd` (a Python process) to its end: its stdout, or why it failed, `what` naming it
+/// with the last line of its stderr (Python's exception).
+fn run_python(cmd: &mut Command, python: &Path, what: &str) -> Result<String, String> {
+    let out = cmd
         .output()
         .map_err(|e| format!("could not run {}: {e}", python.display()))?;
     if !out.status.success() {
         let err = String::from_utf8_lossy(&out.stderr);
-        let last = err.lines().last().unwrap_or("").trim().to_string();
-        return Err(format!(
-            "{} cannot import numpy and scipy ({last})",
-            python.display()
-        ));
+        let last = err.lines().last().unwrap_or("").trim();
+        return Err(format!("{what} ({last})"));
     }
     Ok(String::from_utf8_lossy(&out.stdout).trim().to_string())
+}
+
+/// scipy's version from `python`, or why it cannot be used.
+fn probe_scipy(python: &Path) -> Result<String, String> {
+    run_python(
+        Command::new(python).args(["-c", "import numpy, scipy; print(scipy.__version__)"]),
+        python,
+        &format!("{} cannot import numpy and scipy", python.display()),
+    )
 }
 
 /// A folder under the system temp dir for the operator and the script, removed on drop.
@@ -140,31 +146,6 @@ impl Drop for Scratch {
     }
 }
 
-/// Writes `L` as COO triplets and the lumped mass, little-endian, as `scipy_eigsh.py` reads them.
-fn write_pencil(dir: &Path, lb: &LaplaceBeltrami) -> anyhow::Result<()> {
-    let l = lb.stiffness.as_ref();
-    let (cp, ri) = (l.symbolic().col_ptr(), l.symbolic().row_idx());
-    let (mut rows, mut cols) = (Vec::new(), Vec::new());
-    for j in 0..lb.n() {
-        for &r in &ri[cp[j]..cp[j + 1]] {
-            rows.extend_from_slice(&(r as i64).to_le_bytes());
-            cols.extend_from_slice(&(j as i64).to_le_bytes());
-        }
-    }
-    let f64s = |v: &[f64]| v.iter().flat_map(|x| x.to_le_bytes()).collect::<Vec<u8>>();
-    for (name, bytes) in [
-        ("rows.i64", rows),
-        ("cols.i64", cols),
-        ("vals.f64", f64s(l.val())),
-        ("mass.f64", f64s(&lb.mass)),
-    ] {
-        let path = dir.join(name);
-        std::fs::write(&path, bytes)
-            .map_err(|e| anyhow::anyhow!("cannot write {}: {e}", path.display()))?;
-    }
-    Ok(())
-}
-
 /// What `scipy_eigsh.py --json` prints for one `k`.
 #[derive(serde::Deserialize)]
 struct ScipyResult {
@@ -180,20 +161,16 @@ fn run_scipy(
     k: usize,
     repeat: usize,
 ) -> Result<ScipyResult, String> {
-    let out = Command::new(python)
-        .arg(script)
-        .arg(dir)
-        .arg(k.to_string())
-        .args(["--json", "--repeat", &repeat.to_string()])
-        .output()
-        .map_err(|e| format!("could not run {}: {e}", python.display()))?;
-    if !out.status.success() {
-        let err = String::from_utf8_lossy(&out.stderr);
-        let last = err.lines().last().unwrap_or("").trim().to_string();
-        return Err(format!("scipy_eigsh.py failed for k = {k}: {last}"));
-    }
-    let text = String::from_utf8_lossy(&out.stdout);
-    serde_json::from_str(text.trim())
+    let text = run_python(
+        Command::new(python)
+            .arg(script)
+            .arg(dir)
+            .arg(k.to_string())
+            .args(["--json", "--repeat", &repeat.to_string()]),
+        python,
+        &format!("scipy_eigsh.py failed for k = {k}"),
+    )?;
+    serde_json::from_str(&text)
         .map_err(|e| format!("scipy_eigsh.py printed no result for k = {k}: {e}"))
 }
 
@@ -267,7 +244,8 @@ fn run_spectrum(args: SpectrumBenchArgs) -> anyhow::Result<()> {
     for (path, lb, kind) in &cases {
         let n = lb.n();
         if scipy.is_ok() {
-            write_pencil(&scratch.0, lb)?;
+            lb.write_raw_pencil(&scratch.0)
+                .map_err(|e| anyhow::anyhow!("cannot write {}: {e}", scratch.0.display()))?;
         }
         for &k in &args.k {
             // eigsh's shift-invert mode needs k < n.
@@ -331,10 +309,9 @@ fn run_spectrum(args: SpectrumBenchArgs) -> anyhow::Result<()> {
                 "{:<24} {:>8} {:<10} {:>5} {:>11.3} {:>9} {:>7} {:>12} {:>12.2e} {:>11}",
                 row.mesh,
                 n,
-                if row.operator == "cotangent" {
-                    "cotangent"
-                } else {
-                    "robust"
+                match kind {
+                    OperatorKind::Cotangent => "cotangent",
+                    _ => "robust",
                 },
                 k,
                 ours_s,

@@ -25,6 +25,25 @@ fn write_torus(path: &Path) {
     nonrigid_mesh::io::write_mesh(path, &m).unwrap();
 }
 
+/// `nonrigid bench spectrum MESH ARGS... --json JSON`, which must succeed; its stdout.
+fn bench_ok(mesh: &Path, args: &[&str], json: &Path) -> String {
+    let out = nonrigid()
+        .args(["bench", "spectrum"])
+        .arg(mesh)
+        .args(args)
+        .arg("--json")
+        .arg(json)
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&out.stdout).into_owned();
+    assert!(
+        out.status.success(),
+        "{stdout}\n{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    stdout
+}
+
 fn json_of(path: &Path) -> serde_json::Value {
     serde_json::from_slice(&std::fs::read(path).unwrap()).unwrap()
 }
@@ -35,18 +54,10 @@ fn without_scipy_it_times_our_solver_and_says_the_reference_was_skipped() {
     let mesh = dir.path().join("torus.off");
     write_torus(&mesh);
     let json = dir.path().join("bench.json");
-    let out = nonrigid()
-        .args(["bench", "spectrum"])
-        .arg(&mesh)
-        .args(["--k", "10,30", "--python", "/nonexistent/python3", "--json"])
-        .arg(&json)
-        .output()
-        .unwrap();
-    let stdout = String::from_utf8_lossy(&out.stdout);
-    assert!(
-        out.status.success(),
-        "{stdout}\n{}",
-        String::from_utf8_lossy(&out.stderr)
+    let stdout = bench_ok(
+        &mesh,
+        &["--k", "10,30", "--python", "/nonexistent/python3"],
+        &json,
     );
     assert!(stdout.contains("scipy reference skipped"), "{stdout}");
     let report = json_of(&json);
@@ -84,18 +95,10 @@ fn with_scipy_both_solvers_run_on_the_same_operator_and_agree() {
     let mesh = dir.path().join("torus.off");
     write_torus(&mesh);
     let json = dir.path().join("bench.json");
-    let out = nonrigid()
-        .args(["bench", "spectrum"])
-        .arg(&mesh)
-        .args(["--k", "40", "--repeat", "2", "--python", &python, "--json"])
-        .arg(&json)
-        .output()
-        .unwrap();
-    let stdout = String::from_utf8_lossy(&out.stdout);
-    assert!(
-        out.status.success(),
-        "{stdout}\n{}",
-        String::from_utf8_lossy(&out.stderr)
+    let stdout = bench_ok(
+        &mesh,
+        &["--k", "40", "--repeat", "2", "--python", &python],
+        &json,
     );
     let report = json_of(&json);
     assert!(

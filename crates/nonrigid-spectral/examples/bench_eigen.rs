@@ -17,8 +17,6 @@
 //! python3 crates/nonrigid-spectral/benches/scipy_eigsh.py /tmp/eig10k
 //! ```
 
-#![allow(clippy::needless_range_loop)] // CSC index loops read clearer than iterator chains
-
 use nonrigid_mesh::TriMesh;
 use nonrigid_spectral::eigen::{smallest_eigenpairs, EigenOptions, Solver};
 use nonrigid_spectral::laplacian::cotangent;
@@ -136,21 +134,7 @@ fn main() {
         rayon::current_num_threads()
     );
     if let Some(dir) = &out {
-        std::fs::create_dir_all(dir).expect("out dir");
-        let l = lb.stiffness.as_ref();
-        let cp = l.symbolic().col_ptr();
-        let ri = l.symbolic().row_idx();
-        let (mut rows, mut cols) = (Vec::new(), Vec::new());
-        for j in 0..lb.n() {
-            for p in cp[j]..cp[j + 1] {
-                rows.push(ri[p] as i64);
-                cols.push(j as i64);
-            }
-        }
-        write_raw(&dir.join("rows.i64"), &rows, i64::to_le_bytes);
-        write_raw(&dir.join("cols.i64"), &cols, i64::to_le_bytes);
-        write_raw(&dir.join("vals.f64"), l.val(), f64::to_le_bytes);
-        write_raw(&dir.join("mass.f64"), &lb.mass, f64::to_le_bytes);
+        lb.write_raw_pencil(dir).expect("write the pencil");
     }
     for &k in &ks {
         let mut first: Option<Vec<f64>> = None;

@@ -89,21 +89,7 @@ fn main() {
         // L and M of the cotangent operator as raw little-endian files (the layout of
         // `bench_eigen --out`, read by `benches/scipy_eigsh.py`).
         let lb = nonrigid_spectral::laplacian::cotangent(&mesh).expect("laplacian");
-        std::fs::create_dir_all(dir).expect("dump dir");
-        let l = lb.stiffness.as_ref();
-        let (cp, ri) = (l.symbolic().col_ptr(), l.symbolic().row_idx());
-        let (mut rows, mut cols) = (Vec::new(), Vec::new());
-        for j in 0..lb.n() {
-            for &r in &ri[cp[j]..cp[j + 1]] {
-                rows.extend_from_slice(&(r as i64).to_le_bytes());
-                cols.extend_from_slice(&(j as i64).to_le_bytes());
-            }
-        }
-        let f64s = |v: &[f64]| v.iter().flat_map(|x| x.to_le_bytes()).collect::<Vec<u8>>();
-        std::fs::write(dir.join("rows.i64"), rows).expect("write");
-        std::fs::write(dir.join("cols.i64"), cols).expect("write");
-        std::fs::write(dir.join("vals.f64"), f64s(l.val())).expect("write");
-        std::fs::write(dir.join("mass.f64"), f64s(&lb.mass)).expect("write");
+        lb.write_raw_pencil(dir).expect("write the pencil");
     }
     let t = Instant::now();
     let r = robust_eigenpairs(&mesh, &EigenOptions { k, ..opts });

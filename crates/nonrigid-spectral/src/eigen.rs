@@ -912,8 +912,7 @@ fn true_residuals(lb: &LaplaceBeltrami, x: MatRef<'_, f64>, lambda: &[f64], l1: 
         .collect()
 }
 
-/// The relative residual `|L x - lambda M x| / (|L x| + |lambda| |M x| + 1e-6 |L|_1 |x|)` of one
-/// column, as [`relative_residuals`] computes it.
+/// The relative residual ([`residual_ratio`]) of one column, `L x` gathered row by row.
 #[inline(always)]
 fn column_residual(lb: &LaplaceBeltrami, x: faer::ColRef<'_, f64>, lambda: f64, l1: f64) -> f64 {
     let l = lb.stiffness.as_ref();
@@ -927,13 +926,26 @@ fn column_residual(lb: &LaplaceBeltrami, x: faer::ColRef<'_, f64>, lambda: f64, 
             &owned
         }
     };
-    let (mut r2, mut lx2, mut mx2, mut x2) = (0.0, 0.0, 0.0, 0.0);
-    for (i, (&xi, &mi)) in x.iter().zip(&lb.mass).enumerate() {
-        let li: f64 = ri[cp[i]..cp[i + 1]]
+    let lx = (0..x.len()).map(|i| {
+        ri[cp[i]..cp[i + 1]]
             .iter()
             .zip(&vals[cp[i]..cp[i + 1]])
             .map(|(&r, &v)| v * x[r])
-            .sum();
+            .sum()
+    });
+    residual_ratio(lx.zip(x.iter().copied()).zip(&lb.mass), lambda, l1)
+}
+
+/// `|L x - lambda M x| / (|L x| + |lambda| |M x| + 1e-6 |L|_1 |x|)` from the rows
+/// `((L x)_i, x_i), m_i`, summed in row order.
+#[inline(always)]
+fn residual_ratio<'m>(
+    rows: impl Iterator<Item = ((f64, f64), &'m f64)>,
+    lambda: f64,
+    l1: f64,
+) -> f64 {
+    let (mut r2, mut lx2, mut mx2, mut x2) = (0.0, 0.0, 0.0, 0.0);
+    for ((li, xi), &mi) in rows {
         let mxi = mi * xi;
         let r = li - lambda * mxi;
         r2 += r * r;
@@ -953,21 +965,10 @@ pub(crate) fn relative_residuals(
     mass: &[f64],
     l1: f64,
 ) -> Vec<f64> {
-    let n = x.nrows();
     (0..x.ncols())
         .map(|c| {
-            let (mut r2, mut lx2, mut mx2, mut x2) = (0.0, 0.0, 0.0, 0.0);
-            for i in 0..n {
-                let xi = x[(i, c)];
-                let mxi = mass[i] * xi;
-                let li = lx[(i, c)];
-                let r = li - lambda[c] * mxi;
-                r2 += r * r;
-                lx2 += li * li;
-                mx2 += mxi * mxi;
-                x2 += xi * xi;
-            }
-            r2.sqrt() / (lx2.sqrt() + lambda[c].abs() * mx2.sqrt() + 1e-6 * l1 * x2.sqrt())
+            let rows = lx.col(c).iter().copied().zip(x.col(c).iter().copied());
+            residual_ratio(rows.zip(mass), lambda[c], l1)
         })
         .collect()
 }

@@ -57,76 +57,48 @@ impl InterleavedLlt {
         let mut vals = Vec::with_capacity(values.len().saturating_sub(n));
         let mut inv_diag = Vec::with_capacity(n);
         col_ptr.push(0);
-        match symbolic.raw() {
-            SymbolicCholeskyRaw::Simplicial(s) => {
-                let (cp, ri) = (s.col_ptr(), s.row_idx());
-                for j in 0..n {
-                    let (a, b) = (cp[j], cp[j + 1]);
-                    // faer stores the diagonal first in each column.
-                    if a == b || ri[a] != j {
-                        return Err(format!(
-                            "column {j} of the factor does not start at its diagonal"
-                        ));
-                    }
-                    inv_diag.push(values[a].recip());
-                    for p in a + 1..b {
-                        if ri[p] <= j || ri[p] >= n {
-                            return Err(format!("column {j} of the factor is not strictly lower"));
-                        }
-                        if values[p] != 0.0 {
-                            row_idx.push(ri[p] as u32);
-                            vals.push(values[p]);
-                        }
-                    }
-                    col_ptr.push(row_idx.len());
-                }
+        let SymbolicCholeskyRaw::Supernodal(s) = symbolic.raw() else {
+            return Err("faer returned a simplicial factor where supernodal was forced".into());
+        };
+        // Supernode `t` holds columns `begin..end` as a dense column-major block: its
+        // first `end - begin` rows are those columns' diagonal block (lower triangle),
+        // the others the rows `row_idx[col_ptr_for_row_idx[t]..]`, all past `end`.
+        let (begin, end) = (s.supernode_begin(), s.supernode_end());
+        let (rp, vp, ri) = (s.col_ptr_for_row_idx(), s.col_ptr_for_val(), s.row_idx());
+        for t in 0..s.n_supernodes() {
+            let (b0, b1) = (begin[t], end[t]);
+            let ncols = b1 - b0;
+            let block = &values[vp[t]..vp[t + 1]];
+            if ncols == 0 || b1 > n || block.len() % ncols != 0 || block.len() / ncols < ncols {
+                return Err(format!("supernode {t} of the factor has a malformed block"));
             }
-            SymbolicCholeskyRaw::Supernodal(s) => {
-                // Supernode `t` holds columns `begin..end` as a dense column-major block: its
-                // first `end - begin` rows are those columns' diagonal block (lower triangle),
-                // the others the rows `row_idx[col_ptr_for_row_idx[t]..]`, all past `end`.
-                let (begin, end) = (s.supernode_begin(), s.supernode_end());
-                let (rp, vp, ri) = (s.col_ptr_for_row_idx(), s.col_ptr_for_val(), s.row_idx());
-                for t in 0..s.n_supernodes() {
-                    let (b0, b1) = (begin[t], end[t]);
-                    let ncols = b1 - b0;
-                    let block = &values[vp[t]..vp[t + 1]];
-                    if ncols == 0
-                        || b1 > n
-                        || block.len() % ncols != 0
-                        || block.len() / ncols < ncols
-                    {
-                        return Err(format!("supernode {t} of the factor has a malformed block"));
-                    }
-                    let nrows = block.len() / ncols;
-                    let pattern_rows = &ri[rp[t]..rp[t] + (nrows - ncols)];
-                    if pattern_rows.iter().any(|&r| r < b1 || r >= n) {
-                        return Err(format!("supernode {t} of the factor has rows out of order"));
-                    }
-                    for c in 0..ncols {
-                        let col = &block[c * nrows..(c + 1) * nrows];
-                        inv_diag.push(col[c].recip());
-                        for (r, &v) in col.iter().enumerate().skip(c + 1) {
-                            if v != 0.0 {
-                                let row = if r < ncols {
-                                    b0 + r
-                                } else {
-                                    pattern_rows[r - ncols]
-                                };
-                                row_idx.push(row as u32);
-                                vals.push(v);
-                            }
-                        }
-                        col_ptr.push(row_idx.len());
-                    }
-                }
-                if inv_diag.len() != n {
-                    return Err(format!(
-                        "the factor's supernodes cover {} of {n} columns",
-                        inv_diag.len()
-                    ));
-                }
+            let nrows = block.len() / ncols;
+            let pattern_rows = &ri[rp[t]..rp[t] + (nrows - ncols)];
+            if pattern_rows.iter().any(|&r| r < b1 || r >= n) {
+                return Err(format!("supernode {t} of the factor has rows out of order"));
             }
+            for c in 0..ncols {
+                let col = &block[c * nrows..(c + 1) * nrows];
+                inv_diag.push(col[c].recip());
+                for (r, &v) in col.iter().enumerate().skip(c + 1) {
+                    if v != 0.0 {
+                        let row = if r < ncols {
+                            b0 + r
+                        } else {
+                            pattern_rows[r - ncols]
+                        };
+                        row_idx.push(row as u32);
+                        vals.push(v);
+                    }
+                }
+                col_ptr.push(row_idx.len());
+            }
+        }
+        if inv_diag.len() != n {
+            return Err(format!(
+                "the factor's supernodes cover {} of {n} columns",
+                inv_diag.len()
+            ));
         }
         let perm: Vec<u32> = match symbolic.perm() {
             Some(p) => p.arrays().0.iter().map(|&i| i as u32).collect(),
@@ -282,6 +254,26 @@ impl InterleavedLlt {
         }
     }
 
+    /// The strictly lower rows and values of column `j` of the factor.
+    ///
+    /// # Safety
+    /// `j < n` (so `col_ptr[j + 1]` exists and bounds both slices, by construction in `new`).
+    #[inline(always)]
+    unsafe fn column_unchecked(&self, j: usize) -> (&[u32], &[f64]) {
+        // SAFETY: the caller's j < n; col_ptr has n + 1 ascending entries ending at the
+        // lengths of row_idx and vals.
+        unsafe {
+            let (a, b) = (
+                *self.col_ptr.get_unchecked(j),
+                *self.col_ptr.get_unchecked(j + 1),
+            );
+            (
+                self.row_idx.get_unchecked(a..b),
+                self.vals.get_unchecked(a..b),
+            )
+        }
+    }
+
     /// Forward then backward substitution with `P` right-hand sides known at compile time.
     /// Indexing is unchecked: `new` verified that every stored row index `i` of column `j`
     /// satisfies `j < i < n`, so row `i`'s `P` values lie inside the `n * P` slice.
@@ -305,14 +297,9 @@ impl InterleavedLlt {
                     *pj.add(r) = v;
                     yj[r] = v;
                 }
-                let (a, b) = (
-                    *self.col_ptr.get_unchecked(j),
-                    *self.col_ptr.get_unchecked(j + 1),
-                );
-                for q in a..b {
-                    let i = *self.row_idx.get_unchecked(q) as usize;
-                    let l = *self.vals.get_unchecked(q);
-                    let pi = base.add(i * P);
+                let (rows, lower) = self.column_unchecked(j);
+                for (&i, &l) in rows.iter().zip(lower) {
+                    let pi = base.add(i as usize * P);
                     for r in 0..P {
                         *pi.add(r) -= l * yj[r];
                     }
@@ -327,14 +314,9 @@ impl InterleavedLlt {
                 for r in 0..P {
                     acc[r] = *pj.add(r);
                 }
-                let (a, b) = (
-                    *self.col_ptr.get_unchecked(j),
-                    *self.col_ptr.get_unchecked(j + 1),
-                );
-                for q in a..b {
-                    let i = *self.row_idx.get_unchecked(q) as usize;
-                    let l = *self.vals.get_unchecked(q);
-                    let pi = base.add(i * P);
+                let (rows, lower) = self.column_unchecked(j);
+                for (&i, &l) in rows.iter().zip(lower) {
+                    let pi = base.add(i as usize * P);
                     for r in 0..P {
                         acc[r] -= l * *pi.add(r);
                     }

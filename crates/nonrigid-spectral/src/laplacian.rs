@@ -61,6 +61,27 @@ impl LaplaceBeltrami {
     pub fn total_area(&self) -> f64 {
         self.mass.iter().sum()
     }
+
+    /// Writes the pencil into the folder `dir` (created if absent) as the raw little-endian
+    /// files that `benches/scipy_eigsh.py` reads: `L` as COO triplets (`rows.i64`, `cols.i64`,
+    /// `vals.f64`, every stored entry) and the lumped mass (`mass.f64`).
+    pub fn write_raw_pencil(&self, dir: &std::path::Path) -> std::io::Result<()> {
+        std::fs::create_dir_all(dir)?;
+        let l = self.stiffness.as_ref();
+        let (cp, ri) = (l.symbolic().col_ptr(), l.symbolic().row_idx());
+        let (mut rows, mut cols) = (Vec::new(), Vec::new());
+        for j in 0..self.n() {
+            for &r in &ri[cp[j]..cp[j + 1]] {
+                rows.extend_from_slice(&(r as i64).to_le_bytes());
+                cols.extend_from_slice(&(j as i64).to_le_bytes());
+            }
+        }
+        let f64s = |v: &[f64]| v.iter().flat_map(|x| x.to_le_bytes()).collect::<Vec<u8>>();
+        std::fs::write(dir.join("rows.i64"), rows)?;
+        std::fs::write(dir.join("cols.i64"), cols)?;
+        std::fs::write(dir.join("vals.f64"), f64s(l.val()))?;
+        std::fs::write(dir.join("mass.f64"), f64s(&self.mass))
+    }
 }
 
 /// The cotangent of the angle between `u` and `v`, finite for degenerate input.
