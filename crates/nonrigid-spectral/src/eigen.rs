@@ -16,6 +16,12 @@
 //! more than `1 - 1/sqrt 2` of a column ("twice is enough", Giraud, Langou and Rozloznik 2005), and
 //! again per vector when a column loses more than three digits (DGKS, Daniel, Gragg, Kaufman and
 //! Stewart 1976). A vanishing column (an exhausted Krylov space) is replaced by a random vector.
+//! The pass on the whole basis only removes round-off (coefficients of `1e-13` to `1e-9` of the
+//! column): its coefficients are computed in `f64`, but the product `V c` is taken from an `f32`
+//! copy of the basis, whose relative error of about `1e-7` leaves at most `1e-13` of the
+//! column, at half the memory traffic. The block itself is orthonormalised by Cholesky QR twice
+//! (rows in parallel), and by Gram-Schmidt, with the DGKS correction, whenever a column keeps
+//! less than `1e-3` of its norm or the Gram matrix is not numerically positive definite.
 //! Every projection coefficient is kept, so `H = V^T M A V` is exact and the restart is the
 //! Krylov-Schur form of thick restart (Wu and Simon 2000; Stewart 2001): the wanted Ritz vectors
 //! plus the residual block, `H` = diag(theta) bordered by the coupling row. At a restart the
@@ -1112,14 +1118,112 @@ fn mdot(m: &[f64], a: &[f64], b: &[f64]) -> f64 {
     s
 }
 
-/// `M`-norms of the columns of `w`.
+/// `M`-norms of the columns of `w`, the columns in parallel.
 fn m_norms(mass: &[f64], w: MatRef<'_, f64>) -> Vec<f64> {
+    use rayon::prelude::*;
     (0..w.ncols())
+        .into_par_iter()
         .map(|c| {
             let x = w.col(c).try_as_col_major().unwrap().as_slice();
-            mdot(mass, x, x).sqrt()
+            nonrigid_mesh::simd::with_avx2(
+                #[inline(always)]
+                || mdot(mass, x, x).sqrt(),
+            )
         })
         .collect()
+}
+
+/// Rows per task of the row-parallel block passes ([`cholqr_pass`]).
+const BLOCK_ROW_CHUNK: usize = 2048;
+
+/// One pass of Cholesky QR in the `M` inner product (Stathopoulos and Wu, SIAM J. Sci. Comput.
+/// 23, 2002; twice, "CholQR2", Fukaya et al. 2014): `G = W^T M W = R^T R`, then `W <- W R^-1`,
+/// rows in parallel; returns `R`. Two passes orthonormalise to round-off when `W` is far from
+/// rank-deficient, which the first pass ensures: it declines (`None`, `W` untouched) when the
+/// Cholesky factor fails or, with `orig` given, when a column keeps less than `1e-3` of its norm
+/// before the projection (the case where Gram-Schmidt's DGKS correction projects once more).
+fn cholqr_pass(mass: &[f64], w: &mut Mat<f64>, orig: Option<&[f64]>) -> Option<Mat<f64>> {
+    use rayon::prelude::*;
+    let (n, b) = (w.nrows(), w.ncols());
+    let mut mw_buf = crate::scratch::take(n * b);
+    let mut mw = MatMut::from_column_major_slice_mut(&mut mw_buf, n, b);
+    weigh_columns(mass, w.as_ref(), mw.rb_mut());
+    let mut g = Mat::<f64>::zeros(b, b);
+    gemm_tn(w.as_ref(), mw.rb(), g.as_mut());
+    crate::scratch::put(mw_buf);
+    // R upper triangular with R^T R = G (the upper triangle of G read).
+    let mut r = Mat::<f64>::zeros(b, b);
+    for c in 0..b {
+        let mut d = g[(c, c)];
+        for q in 0..c {
+            d -= r[(q, c)] * r[(q, c)];
+        }
+        let floor = orig.map_or(0.0, |o| 1e-3 * o[c]);
+        if !(d > 0.0) || !d.is_finite() || d.sqrt() <= floor || d.sqrt() <= 1e-150 {
+            return None;
+        }
+        let rc = d.sqrt();
+        r[(c, c)] = rc;
+        for e in c + 1..b {
+            let mut x = g[(c, e)];
+            for q in 0..c {
+                x -= r[(q, c)] * r[(q, e)];
+            }
+            r[(c, e)] = x / rc;
+        }
+    }
+    // W <- W R^-1, row chunks in parallel: column c = (w_c - sum_{q<c} r_qc q_q) / r_cc.
+    let mut chunks = Vec::new();
+    let mut rest = w.as_mut();
+    while rest.nrows() > 0 {
+        let len = BLOCK_ROW_CHUNK.min(rest.nrows());
+        let (top, bottom) = rest.split_at_row_mut(len);
+        chunks.push(top);
+        rest = bottom;
+    }
+    chunks.into_par_iter().for_each(|mut chunk| {
+        for c in 0..b {
+            let (done, mut cur) = chunk.rb_mut().split_at_col_mut(c);
+            let col = cur
+                .rb_mut()
+                .col_mut(0)
+                .try_as_col_major_mut()
+                .unwrap()
+                .as_slice_mut();
+            for q in 0..c {
+                let qv = done.rb().col(q).try_as_col_major().unwrap().as_slice();
+                axpy(col, r[(q, c)], qv);
+            }
+            let inv = 1.0 / r[(c, c)];
+            col.iter_mut().for_each(|x| *x *= inv);
+        }
+    });
+    Some(r)
+}
+
+/// `mw = M w`, the columns in parallel.
+fn weigh_columns(mass: &[f64], w: MatRef<'_, f64>, mut mw: MatMut<'_, f64>) {
+    use rayon::prelude::*;
+    let b = w.ncols();
+    let mut cols = Vec::with_capacity(b);
+    let mut rest = mw.rb_mut();
+    while rest.ncols() > 0 {
+        let (a, r) = rest.split_at_col_mut(1);
+        cols.push(a);
+        rest = r;
+    }
+    cols.into_par_iter().enumerate().for_each(|(c, mut dst)| {
+        let src = w.col(c).try_as_col_major().unwrap().as_slice();
+        let dst = dst
+            .rb_mut()
+            .col_mut(0)
+            .try_as_col_major_mut()
+            .unwrap()
+            .as_slice_mut();
+        for ((d, &x), &m) in dst.iter_mut().zip(src).zip(mass) {
+            *d = m * x;
+        }
+    });
 }
 
 /// `a -= r * b`.
@@ -1261,6 +1365,57 @@ fn gemm_nn_sub(vt: MatRef<'_, f64>, c: MatRef<'_, f64>, w: MatMut<'_, f64>) {
     });
 }
 
+/// `w -= v c` like [`gemm_nn_sub`], with `v^T` and `c` rounded to `f32` and the product
+/// accumulated in `f32`: for coefficients of the size of round-off, whose product needs only a
+/// few correct digits, at twice the vector width and half the memory traffic.
+fn gemm_nn_sub_f32(vt: MatRef<'_, f32>, c: MatRef<'_, f64>, w: MatMut<'_, f64>) {
+    use rayon::prelude::*;
+    let n = vt.ncols();
+    let b = w.ncols();
+    let c32 = Mat::<f32>::from_fn(c.nrows(), c.ncols(), |i, k| c[(i, k)] as f32);
+    let chunks: Vec<(usize, MatMut<'_, f64>)> = {
+        let mut out = Vec::new();
+        let mut rest = w;
+        let mut start = 0;
+        while start < n {
+            let len = NN_ROW_CHUNK.min(n - start);
+            let (top, bottom) = rest.split_at_row_mut(len);
+            out.push((start, top));
+            rest = bottom;
+            start += len;
+        }
+        out
+    };
+    chunks.into_par_iter().for_each(|(start, mut wc)| {
+        let len = wc.nrows();
+        let mut buf = vec![0.0f32; b * len];
+        let mut pt = MatMut::from_column_major_slice_mut(&mut buf, b, len);
+        matmul(
+            pt.rb_mut(),
+            Accum::Replace,
+            c32.transpose(),
+            vt.subcols(start, len),
+            1.0f32,
+            Par::Seq,
+        );
+        for r in 0..b {
+            let col = wc
+                .rb_mut()
+                .col_mut(r)
+                .try_as_col_major_mut()
+                .unwrap()
+                .as_slice_mut();
+            for (i, x) in col.iter_mut().enumerate() {
+                *x -= buf[i * b + r] as f64;
+            }
+        }
+    });
+}
+
+/// The largest coefficient, relative to its column's norm, that the round-off pass removes in
+/// `f32` ([`gemm_nn_sub_f32`]).
+const F32_PASS_LIMIT: f64 = 1e-6;
+
 /// Rows per chunk of [`gemm_nn_sub`] (512 measured best of 512 / 1024 / 2048).
 const NN_ROW_CHUNK: usize = 512;
 
@@ -1273,6 +1428,8 @@ const NN_ROW_CHUNK: usize = 512;
 /// so it is not cleared.
 struct Basis<'a> {
     vt_buf: Vec<f64>,
+    /// The same values rounded to `f32`, for the round-off pass ([`gemm_nn_sub_f32`]).
+    vt32: Vec<f32>,
     n: usize,
     cap: usize,
     mass: &'a [f64],
@@ -1281,6 +1438,7 @@ struct Basis<'a> {
 impl Drop for Basis<'_> {
     fn drop(&mut self) {
         crate::scratch::put(std::mem::take(&mut self.vt_buf));
+        crate::scratch::put_f32(std::mem::take(&mut self.vt32));
     }
 }
 
@@ -1290,6 +1448,7 @@ impl<'a> Basis<'a> {
         let n = mass.len();
         Basis {
             vt_buf: crate::scratch::take(n * cap),
+            vt32: crate::scratch::take_f32(n * cap),
             n,
             cap,
             mass,
@@ -1313,10 +1472,59 @@ impl<'a> Basis<'a> {
 
     /// Writes `src` into columns `start..start + src.ncols()` of `V` (and rows of `vt`).
     fn set_cols(&mut self, start: usize, src: MatRef<'_, f64>) {
-        let (n, cap) = (self.n, self.cap);
-        MatMut::from_column_major_slice_mut(&mut self.vt_buf, cap, n)
-            .subrows_mut(start, src.ncols())
-            .copy_from(src.transpose());
+        let (n, cap, b) = (self.n, self.cap, src.ncols());
+        assert!(start + b <= cap && src.nrows() == n);
+        let cols: Vec<&[f64]> = match (0..b)
+            .map(|r| src.col(r).try_as_col_major().map(|c| c.as_slice()))
+            .collect::<Option<Vec<_>>>()
+        {
+            Some(c) => c,
+            None => {
+                MatMut::from_column_major_slice_mut(&mut self.vt_buf, cap, n)
+                    .subrows_mut(start, b)
+                    .copy_from(src.transpose());
+                for (dst, d32) in self
+                    .vt_buf
+                    .chunks_exact(cap)
+                    .zip(self.vt32.chunks_exact_mut(cap))
+                {
+                    for (d, e) in dst[start..start + b].iter().zip(&mut d32[start..start + b]) {
+                        *e = *d as f32;
+                    }
+                }
+                return;
+            }
+        };
+        // A vertex's `b` values are contiguous in the vertex-major buffer: write them row by
+        // row from the `b` column slices (faer's generic transposed copy was about 5% of a
+        // solve at 10K vertices, perf).
+        use rayon::prelude::*;
+        self.vt_buf
+            .par_chunks_mut(cap * BLOCK_ROW_CHUNK)
+            .zip(self.vt32.par_chunks_mut(cap * BLOCK_ROW_CHUNK))
+            .enumerate()
+            .for_each(|(t, (dst, d32))| {
+                let i0 = t * BLOCK_ROW_CHUNK;
+                for (i, (dst, d32)) in dst
+                    .chunks_exact_mut(cap)
+                    .zip(d32.chunks_exact_mut(cap))
+                    .enumerate()
+                {
+                    for ((d, e), col) in dst[start..start + b]
+                        .iter_mut()
+                        .zip(&mut d32[start..start + b])
+                        .zip(&cols)
+                    {
+                        *d = col[i0 + i];
+                        *e = col[i0 + i] as f32;
+                    }
+                }
+            });
+    }
+
+    /// `V^T` rounded to `f32` (cap x n).
+    fn vt32(&self) -> MatRef<'_, f32> {
+        MatRef::from_column_major_slice(&self.vt32, self.cap, self.n)
     }
 
     /// Projects `w` (n x b) against `V[:, 0..j]`; returns the summed coefficients (j x b).
@@ -1350,34 +1558,37 @@ impl<'a> Basis<'a> {
         let mut c = Mat::<f64>::zeros(j, b);
         let mass = self.mass;
         let weigh = |w: MatRef<'_, f64>, mw: &mut MatMut<'_, f64>| {
-            for col in 0..b {
-                let src = w.col(col).try_as_col_major().unwrap().as_slice();
-                let dst = mw
-                    .rb_mut()
-                    .col_mut(col)
-                    .try_as_col_major_mut()
-                    .unwrap()
-                    .as_slice_mut();
-                for i in 0..n {
-                    dst[i] = mass[i] * src[i];
+            weigh_columns(mass, w, mw.rb_mut());
+        };
+        let mut pass =
+            |lo: usize, w: &mut MatMut<'_, f64>, coef: &mut Mat<f64>, norms: Option<&[f64]>| {
+                let vw = self.v().subcols(lo, j - lo);
+                let vtw = self.vt().subrows(lo, j - lo);
+                let mut cw = c.as_mut().subrows_mut(0, j - lo);
+                weigh(w.as_ref(), &mut mw);
+                gemm_tn(vw, mw.as_ref(), cw.rb_mut());
+                // Round-off coefficients (at most F32_PASS_LIMIT of their column's norm) are removed
+                // with the f32 copy: the product's relative error, about 1e-7, then leaves at most
+                // 1e-13 of the column.
+                let small = norms.is_some_and(|nr| {
+                    (0..b).all(|col| {
+                        let lim = F32_PASS_LIMIT * nr[col];
+                        cw.as_ref().col(col).iter().all(|x| x.abs() <= lim)
+                    })
+                });
+                if small {
+                    gemm_nn_sub_f32(self.vt32().subrows(lo, j - lo), cw.as_ref(), w.rb_mut());
+                } else {
+                    gemm_nn_sub(vtw, cw.as_ref(), w.rb_mut());
                 }
-            }
-        };
-        let mut pass = |lo: usize, w: &mut MatMut<'_, f64>, coef: &mut Mat<f64>| {
-            let vw = self.v().subcols(lo, j - lo);
-            let vtw = self.vt().subrows(lo, j - lo);
-            let mut cw = c.as_mut().subrows_mut(0, j - lo);
-            weigh(w.as_ref(), &mut mw);
-            gemm_tn(vw, mw.as_ref(), cw.rb_mut());
-            gemm_nn_sub(vtw, cw.as_ref(), w.rb_mut());
-            let mut dst = coef.as_mut().subrows_mut(lo, j - lo);
-            dst += cw.as_ref();
-        };
+                let mut dst = coef.as_mut().subrows_mut(lo, j - lo);
+                dst += cw.as_ref();
+            };
         if lo > 0 {
-            pass(lo, &mut w, &mut coef);
+            pass(lo, &mut w, &mut coef, None);
         }
         let before = m_norms(mass, w.as_ref());
-        pass(0, &mut w, &mut coef);
+        pass(0, &mut w, &mut coef, Some(&before));
         let after = m_norms(mass, w.as_ref());
         if lo == 0
             || before
@@ -1386,7 +1597,8 @@ impl<'a> Basis<'a> {
                 .any(|(&bf, &af)| !(af > std::f64::consts::FRAC_1_SQRT_2 * bf))
         {
             SECOND_PASS_COUNT.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-            pass(0, &mut w, &mut coef);
+            let before = m_norms(mass, w.as_ref());
+            pass(0, &mut w, &mut coef, Some(&before));
         }
         crate::scratch::put(mw_buf);
         coef
@@ -1412,6 +1624,31 @@ impl<'a> Basis<'a> {
 
     #[inline(always)]
     fn orthonormalize_block_impl(
+        &self,
+        j: usize,
+        w: &mut Mat<f64>,
+        coef: &mut Mat<f64>,
+        orig: &[f64],
+        rng: &mut ChaCha8Rng,
+    ) -> Mat<f64> {
+        let Some(r1) = cholqr_pass(self.mass, w, Some(orig)) else {
+            return self.gram_schmidt(j, w, coef, orig, rng);
+        };
+        let r2 = match cholqr_pass(self.mass, w, None) {
+            Some(r2) => r2,
+            None => {
+                let ones = vec![1.0; w.ncols()];
+                self.gram_schmidt(j, w, coef, &ones, rng)
+            }
+        };
+        &r2 * &r1
+    }
+
+    /// Modified Gram-Schmidt in the `M` inner product, each column twice, with the DGKS
+    /// correction and random replacement of vanished columns: the in-block step for blocks that
+    /// Cholesky QR cannot take ([`cholqr_pass`]).
+    #[inline(always)]
+    fn gram_schmidt(
         &self,
         j: usize,
         w: &mut Mat<f64>,
@@ -1561,6 +1798,8 @@ fn lanczos(
         basis.orthonormalize_block(0, &mut w, &mut coef, &orig, &mut rng);
         basis.set_cols(0, w.as_ref());
     }
+    // Whether `w` holds the active block `V[:, known..known + b]`.
+    let mut w_is_active = true;
     let mut known = 0usize;
     // Columns `0..kept` are the Ritz vectors of the last restart (none at the start).
     let mut kept = 0usize;
@@ -1597,8 +1836,11 @@ fn lanczos(
     loop {
         // Expand the active block V[:, known..known+b].
         while known + b <= m_limit {
-            // w = (K^-1 M)^power v for the active block.
-            w.copy_from(basis.v().subcols(known, b));
+            // w = (K^-1 M)^power v for the active block (already in `w` when it is the block
+            // just orthonormalised).
+            if !w_is_active {
+                w.copy_from(basis.v().subcols(known, b));
+            }
             let t0 = std::time::Instant::now();
             match tr {
                 Transform::Power(p) => llt.apply(w.as_mut(), p),
@@ -1623,6 +1865,7 @@ fn lanczos(
                 .submatrix_mut(known + b, known, b, b)
                 .copy_from(&r);
             basis.set_cols(known + b, w.as_ref());
+            w_is_active = true;
             known += b;
             generated += b;
             t_orth += t0.elapsed().as_secs_f64();
@@ -1665,7 +1908,10 @@ fn lanczos(
         history.push((generated, conv));
         match r {
             Outcome::Done(done) => return Ok(finish(done, lb, sigma, restarts)),
-            Outcome::Extend => m_limit += b,
+            Outcome::Extend => {
+                m_limit += b;
+                w_is_active = false;
+            }
             Outcome::Restarted => {
                 m_limit = m_max;
                 restarts += 1;
@@ -1690,6 +1936,7 @@ fn lanczos(
                 }
                 known = keep;
                 kept = keep;
+                w_is_active = false;
                 locked = now_locked;
                 next_check = known + check_every;
             }

@@ -11,6 +11,8 @@
 //! sweep over the factor updates all `p` right-hand sides of a row with contiguous vector
 //! operations, and the mass weighting between the two solves of the squared operator happens in
 //! the permuted, interleaved order, so the block is gathered and scattered once per step. The
+//! Chebyshev filter's three-term recurrence writes the next solve's weighted right-hand side in
+//! the same pass as the next term, one pass over the block per degree instead of two. The
 //! kernels are compiled for AVX-512 or AVX2 when the CPU has them
 //! ([`nonrigid_mesh::simd::with_wide_simd`]; no FMA contraction, so the arithmetic is the plain
 //! multiply-then-subtract of the portable path), with unchecked indexing on the invariants that
@@ -147,11 +149,13 @@ impl InterleavedLlt {
     /// `perm[i]` of column `r`), each row times its weight when `weighted`.
     fn gather(&self, w: MatRef<'_, f64>, y: &mut [f64], weighted: bool) {
         let p = w.ncols();
-        for r in 0..p {
-            let col = w.col(r).try_as_col_major().unwrap().as_slice();
-            for (i, &o) in self.perm.iter().enumerate() {
-                y[i * p + r] = if weighted {
-                    self.weights[i] * col[o as usize]
+        let cols: Vec<&[f64]> = (0..p)
+            .map(|r| w.col(r).try_as_col_major().unwrap().as_slice())
+            .collect();
+        for ((row, &o), &d) in y.chunks_exact_mut(p).zip(&self.perm).zip(&self.weights) {
+            for (v, col) in row.iter_mut().zip(&cols) {
+                *v = if weighted {
+                    d * col[o as usize]
                 } else {
                     col[o as usize]
                 };
@@ -162,15 +166,18 @@ impl InterleavedLlt {
     /// The inverse of [`InterleavedLlt::gather`] without weights: `y` back into the columns of `w`.
     fn scatter(&self, y: &[f64], mut w: MatMut<'_, f64>) {
         let p = w.ncols();
-        for r in 0..p {
-            let col = w
-                .rb_mut()
-                .col_mut(r)
-                .try_as_col_major_mut()
-                .unwrap()
-                .as_slice_mut();
-            for (i, &o) in self.perm.iter().enumerate() {
-                col[o as usize] = y[i * p + r];
+        let n = self.n;
+        let mut cols: Vec<&mut [f64]> = Vec::with_capacity(p);
+        let mut rest = w.rb_mut();
+        while rest.ncols() > 0 {
+            let (a, r) = rest.split_at_col_mut(1);
+            cols.push(a.col_mut(0).try_as_col_major_mut().unwrap().as_slice_mut());
+            rest = r;
+        }
+        debug_assert!(cols.iter().all(|c| c.len() == n));
+        for (row, &o) in y.chunks_exact(p).zip(&self.perm) {
+            for (&v, col) in row.iter().zip(cols.iter_mut()) {
+                col[o as usize] = v;
             }
         }
     }
@@ -185,31 +192,43 @@ impl InterleavedLlt {
     fn chebyshev_part(&self, w: MatMut<'_, f64>, degree: usize, centre: f64) {
         let (n, p) = (self.n, w.ncols());
         let weights = &self.weights;
-        // prev = T_{j-1} x, cur = T_j x, both in the permuted, interleaved layout.
+        // prev = T_{j-1} x, cur = T_j x, both in the permuted, interleaved layout; s = D T_j x,
+        // the next solve's right-hand side, written in the same pass as the term it weighs.
         let mut prev = crate::scratch::take(n * p);
-        self.gather(w.rb(), &mut prev, false);
-        let mut cur = crate::scratch::take(n * p);
         let mut s = crate::scratch::take(n * p);
+        self.gather_weighted_pair(w.rb(), &mut prev, &mut s);
+        let mut cur = crate::scratch::take(n * p);
         let inv = 1.0 / centre;
         for j in 0..degree {
-            let src: &[f64] = if j == 0 { &prev } else { &cur };
-            for ((row, src_row), &d) in s.chunks_exact_mut(p).zip(src.chunks_exact(p)).zip(weights)
-            {
-                row.iter_mut().zip(src_row).for_each(|(y, &x)| *y = d * x);
-            }
             self.solve_interleaved(&mut s, p);
+            let more = j + 1 < degree;
+            let rows = s
+                .chunks_exact_mut(p)
+                .zip(cur.chunks_exact_mut(p))
+                .zip(prev.chunks_exact_mut(p))
+                .zip(weights);
             if j == 0 {
                 // T_1 x = (S x - c x) / c.
-                cur.iter_mut()
-                    .zip(&s)
-                    .zip(&prev)
-                    .for_each(|((t, &sx), &x)| *t = sx * inv - x);
+                for (((sr, cr), pr), &d) in rows {
+                    for ((sv, cv), &x) in sr.iter_mut().zip(cr.iter_mut()).zip(pr.iter()) {
+                        let t = *sv * inv - x;
+                        *cv = t;
+                        if more {
+                            *sv = d * t;
+                        }
+                    }
+                }
             } else {
                 // T_{j+1} x = 2 (S T_j x - c T_j x) / c - T_{j-1} x, written over prev.
-                prev.iter_mut()
-                    .zip(&s)
-                    .zip(&cur)
-                    .for_each(|((t, &st), &c)| *t = 2.0 * (st * inv - c) - *t);
+                for (((sr, cr), pr), &d) in rows {
+                    for ((sv, &c), pv) in sr.iter_mut().zip(cr.iter()).zip(pr.iter_mut()) {
+                        let t = 2.0 * (*sv * inv - c) - *pv;
+                        *pv = t;
+                        if more {
+                            *sv = d * t;
+                        }
+                    }
+                }
                 std::mem::swap(&mut prev, &mut cur);
             }
         }
@@ -217,6 +236,27 @@ impl InterleavedLlt {
         crate::scratch::put(prev);
         crate::scratch::put(cur);
         crate::scratch::put(s);
+    }
+
+    /// The columns of `w` into `x` in the permuted, interleaved layout of
+    /// [`InterleavedLlt::gather`], and the same rows times their weights into `dx`.
+    fn gather_weighted_pair(&self, w: MatRef<'_, f64>, x: &mut [f64], dx: &mut [f64]) {
+        let p = w.ncols();
+        let cols: Vec<&[f64]> = (0..p)
+            .map(|r| w.col(r).try_as_col_major().unwrap().as_slice())
+            .collect();
+        for (((xr, dr), &o), &d) in x
+            .chunks_exact_mut(p)
+            .zip(dx.chunks_exact_mut(p))
+            .zip(&self.perm)
+            .zip(&self.weights)
+        {
+            for ((xv, dv), col) in xr.iter_mut().zip(dr.iter_mut()).zip(&cols) {
+                let v = col[o as usize];
+                *xv = v;
+                *dv = d * v;
+            }
+        }
     }
 
     fn apply_part(&self, w: MatMut<'_, f64>, power: usize) {
@@ -429,6 +469,53 @@ mod tests {
                     .map(|(i, r)| (y[(i, r)] - x0[(i, r)]).abs())
                     .fold(0.0f64, f64::max);
                 assert!(err < 1e-10, "p = {p}, power = {power}: error {err}");
+            }
+        }
+    }
+
+    #[test]
+    fn chebyshev_filter_matches_its_three_term_recurrence_by_single_solves() {
+        // w = T_d((S - c) / c) x with S = K^-1 D, against the recurrence written out with one
+        // `apply(.., 1)` per degree: T_0 = x, T_1 = (S x - c x) / c, T_{j+1} = 2 (S T_j - c T_j) / c - T_{j-1}.
+        let n = 300;
+        let k = spd(n);
+        let weights: Vec<f64> = (0..n).map(|i| 0.5 + (i % 5) as f64 * 0.25).collect();
+        let f = InterleavedLlt::new(k.as_ref(), &weights).unwrap();
+        let centre = 0.37;
+        for &p in &[1usize, 8, 16] {
+            for degree in 1..=4 {
+                let x0 = Mat::<f64>::from_fn(n, p, |i, r| ((i * 7 + r * 5) % 17) as f64 - 8.0);
+                let mut got = x0.clone();
+                f.apply_chebyshev(got.as_mut(), degree, centre);
+                let (mut prev, mut cur) = (x0.clone(), {
+                    let mut s = x0.clone();
+                    f.apply(s.as_mut(), 1);
+                    Mat::from_fn(n, p, |i, r| s[(i, r)] / centre - x0[(i, r)])
+                });
+                for _ in 1..degree {
+                    let mut s = cur.clone();
+                    f.apply(s.as_mut(), 1);
+                    let next = Mat::from_fn(n, p, |i, r| {
+                        2.0 * (s[(i, r)] / centre - cur[(i, r)]) - prev[(i, r)]
+                    });
+                    prev = std::mem::replace(&mut cur, next);
+                }
+                let scale = (0..p)
+                    .flat_map(|r| (0..n).map(move |i| (i, r)))
+                    .map(|(i, r)| cur[(i, r)].abs())
+                    .fold(0.0f64, f64::max);
+                let err = (0..p)
+                    .flat_map(|r| (0..n).map(move |i| (i, r)))
+                    .map(|(i, r)| (got[(i, r)] - cur[(i, r)]).abs())
+                    .fold(0.0f64, f64::max);
+                assert!(
+                    scale > 1.0,
+                    "p = {p}, degree {degree}: the filter grew nothing"
+                );
+                assert!(
+                    err <= 1e-12 * scale,
+                    "p = {p}, degree {degree}: error {err} of {scale}"
+                );
             }
         }
     }

@@ -9,6 +9,31 @@ use std::cell::RefCell;
 
 thread_local! {
     static POOL: RefCell<Vec<Vec<f64>>> = const { RefCell::new(Vec::new()) };
+    static POOL_F32: RefCell<Option<Vec<f32>>> = const { RefCell::new(None) };
+}
+
+/// An `f32` buffer of `len` values (arbitrary contents) from this thread's one-buffer `f32`
+/// pool (the basis's rounded copy); hand it back with [`put_f32`].
+pub(crate) fn take_f32(len: usize) -> Vec<f32> {
+    let mut v = POOL_F32.with(|p| p.borrow_mut().take()).unwrap_or_default();
+    if v.len() >= len {
+        v.truncate(len);
+    } else if v.capacity() >= len {
+        v.resize(len, 0.0);
+    } else {
+        v = vec![0.0; len];
+    }
+    v
+}
+
+/// Returns a buffer from [`take_f32`] (the larger of it and the kept one is kept).
+pub(crate) fn put_f32(v: Vec<f32>) {
+    POOL_F32.with(|p| {
+        let mut p = p.borrow_mut();
+        if p.as_ref().is_none_or(|old| old.capacity() < v.capacity()) {
+            *p = Some(v);
+        }
+    });
 }
 
 /// A buffer of `len` values taken from this thread's pool (its contents are arbitrary finite
