@@ -1976,7 +1976,7 @@ fn best_unconverged(
     }
     let x = ritz_vectors(basis, &y, known, k, locked);
     let values = ritz_lambdas(&theta, k, sigma, tr);
-    let residuals = true_residuals(lb, x.as_ref(), &values, l1);
+    let residuals = true_residuals(lb, col_major(&x, basis.n), &values, l1);
     Ok(finish(
         Done {
             values,
@@ -2007,7 +2007,8 @@ enum Outcome {
 /// Converged result before packaging: eigenvalues, vectors (n x k), residuals.
 struct Done {
     values: Vec<f64>,
-    x: Mat<f64>,
+    /// The vectors, column-major (`n x k`).
+    x: Vec<f64>,
     residuals: Vec<f64>,
 }
 
@@ -2125,7 +2126,7 @@ fn ritz(
     let res = with_true.map(|tr| {
         let x = ritz_vectors(basis, &y, known, k, locked);
         let lam = ritz_lambdas(&theta, k, sigma, tr);
-        true_residuals(lb, x.as_ref(), &lam, l1)
+        true_residuals(lb, col_major(&x, basis.n), &lam, l1)
     });
     (theta, y, est, res)
 }
@@ -2137,10 +2138,22 @@ fn ritz_vectors(
     known: usize,
     p: usize,
     locked: usize,
-) -> Mat<f64> {
-    let mut x = Mat::<f64>::zeros(basis.n, p);
-    ritz_vectors_into(basis, y, known, 0, x.as_mut(), locked);
+) -> Vec<f64> {
+    let mut x = vec![0.0; basis.n * p];
+    ritz_vectors_into(
+        basis,
+        y,
+        known,
+        0,
+        MatMut::from_column_major_slice_mut(&mut x, basis.n, p),
+        locked,
+    );
     x
+}
+
+/// A column-major `n x k` buffer as a matrix.
+fn col_major(x: &[f64], n: usize) -> MatRef<'_, f64> {
+    MatRef::from_column_major_slice(x, n, x.len() / n.max(1))
 }
 
 /// Ritz vectors `first..first + dst.ncols()` into `dst`. A locked column's Ritz vector is its
@@ -2198,7 +2211,7 @@ fn try_finish(
     }
     let x = ritz_vectors(basis, &y, known, k, locked);
     let lam = ritz_lambdas(&theta, k, sigma, tr);
-    let res = true_residuals(lb, x.as_ref(), &lam, l1);
+    let res = true_residuals(lb, col_major(&x, basis.n), &lam, l1);
     if res.iter().all(|&r| r <= opts.tol) {
         return Ok((
             Some(Done {
@@ -2242,9 +2255,8 @@ fn restart(
     }
     // The wanted k Ritz vectors first: when they have converged, the other `keep - k`
     // (about as many again) are never needed.
-    let mut xk = Mat::<f64>::zeros(basis.n, keep);
     let t0 = std::time::Instant::now();
-    ritz_vectors_into(basis, &y, known, 0, xk.as_mut().subcols_mut(0, k), locked);
+    let x_wanted = ritz_vectors(basis, &y, known, k, locked);
     let t_x = t0.elapsed().as_secs_f64();
     // The leading pairs (descending theta) within the tolerance, to be locked.
     let mut new_locked = 0;
@@ -2264,7 +2276,7 @@ fn restart(
     if amplified == k {
         let lam = ritz_lambdas(&theta, k, sigma, tr);
         let t0 = std::time::Instant::now();
-        let res = true_residuals(lb, xk.as_ref().subcols(0, k), &lam, l1);
+        let res = true_residuals(lb, col_major(&x_wanted, basis.n), &lam, l1);
         if std::env::var_os("NONRIGID_EIGEN_TRACE").is_some() {
             eprintln!(
                 "eigen: restart: Rayleigh-Ritz {t_rr:.3} s, Ritz vectors {t_x:.3} s, residuals {:.3} s; {} of {k} within tol, largest {:.2e} (pair {})",
@@ -2275,11 +2287,10 @@ fn restart(
             );
         }
         if res.iter().all(|&r| r <= opts.tol) {
-            xk.truncate(xk.nrows(), k);
             return Ok((
                 Outcome::Done(Done {
                     values: lam,
-                    x: xk,
+                    x: x_wanted,
                     residuals: res,
                 }),
                 conv,
@@ -2294,6 +2305,11 @@ fn restart(
             new_locked = res.iter().take_while(|&&r| r <= opts.tol).count();
         }
     }
+    let mut xk = Mat::<f64>::zeros(basis.n, keep);
+    xk.as_mut()
+        .subcols_mut(0, k)
+        .copy_from(col_major(&x_wanted, basis.n));
+    drop(x_wanted);
     ritz_vectors_into(
         basis,
         &y,
@@ -2338,10 +2354,15 @@ fn finish(done: Done, lb: &LaplaceBeltrami, sigma: f64, restarts: usize) -> Eige
     order.sort_by(|&a, &b| done.values[a].total_cmp(&done.values[b]));
     let values: Vec<f64> = order.iter().map(|&i| done.values[i]).collect();
     let residuals: Vec<f64> = order.iter().map(|&i| done.residuals[i]).collect();
-    let mut vectors = Vec::with_capacity(n * k);
-    for &i in &order {
-        vectors.extend_from_slice(done.x.col_as_slice(i));
-    }
+    let mut vectors = if order.iter().enumerate().all(|(a, &b)| a == b) {
+        done.x
+    } else {
+        let mut v = Vec::with_capacity(n * k);
+        for &i in &order {
+            v.extend_from_slice(&done.x[i * n..(i + 1) * n]);
+        }
+        v
+    };
     fix_signs(&mut vectors, n);
     let max_residual = residuals.iter().fold(0.0, |a: f64, &b| a.max(b));
     EigenPairs {
