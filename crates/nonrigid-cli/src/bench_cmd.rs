@@ -174,15 +174,26 @@ fn run_scipy(
         .map_err(|e| format!("scipy_eigsh.py printed no result for k = {k}: {e}"))
 }
 
-/// Largest relative difference of two ascending spectra, each value scaled by
-/// `max(|reference|, 1e-8 max |reference|)` so that the zero eigenvalue compares absolutely.
+/// Largest relative difference of two ascending spectra, `|a - b| / max(|a|, |b|)` for each pair, except
+/// that a null eigenvalue, one that both solvers put within [`NULL_EIGENVALUE`] of the largest
+/// magnitude (zero to round-off: about `eps ||L||`, which no solver pins down relative to
+/// itself), is measured against that largest magnitude.
 fn max_relative_difference(ours: &[f64], reference: &[f64]) -> f64 {
     let top = reference.iter().fold(0.0f64, |a, &x| a.max(x.abs()));
     ours.iter()
         .zip(reference)
-        .map(|(&a, &b)| (a - b).abs() / b.abs().max(1e-8 * top).max(f64::MIN_POSITIVE))
+        .map(|(&a, &b)| {
+            let null = a.abs().max(b.abs()) <= NULL_EIGENVALUE * top;
+            let scale = if null { top } else { a.abs().max(b.abs()) };
+            (a - b).abs() / scale.max(f64::MIN_POSITIVE)
+        })
         .fold(0.0, f64::max)
 }
+
+/// Below this fraction of the spectrum's largest magnitude, both solvers' value is a null
+/// eigenvalue ([`max_relative_difference`]); the smallest non-zero eigenvalue of a long thin
+/// tube is still about `1e-5` of `lambda_300`.
+const NULL_EIGENVALUE: f64 = 1e-9;
 
 fn fmt_opt(x: Option<f64>, f: impl Fn(f64) -> String) -> String {
     x.map(f).unwrap_or_else(|| "-".into())
@@ -357,9 +368,15 @@ mod tests {
         // 1e-9 off at 1.0 is 1e-9 relative.
         let d = max_relative_difference(&[1.0 + 1e-9, 2.0, 4.0], &[1.0, 2.0, 4.0]);
         assert!((d - 1e-9).abs() < 1e-15, "{d}");
-        // 1e-12 off at zero is measured against 1e-8 times the largest value, 4.
+        // 1e-12 off at zero: both within 1e-9 x 4 of zero, so measured against 4.
         let d = max_relative_difference(&[1e-12, 1.0, 4.0], &[0.0, 1.0, 4.0]);
-        assert!((d - 1e-12 / 4e-8).abs() < 1e-12, "{d}");
+        assert!((d - 1e-12 / 4.0).abs() < 1e-25, "{d}");
+        // A small but non-null value (1e-6 of the top) is still compared relative to itself.
+        let d = max_relative_difference(&[5e-6, 4.0], &[4e-6, 4.0]);
+        assert!((d - 0.2).abs() < 1e-12, "{d}");
+        // One solver's zero against the other's non-null value differs completely.
+        let d = max_relative_difference(&[1e-3, 4.0], &[0.0, 4.0]);
+        assert!((d - 1.0).abs() < 1e-15, "{d}");
         // Identical spectra differ by nothing.
         assert_eq!(max_relative_difference(&[0.0, 3.0], &[0.0, 3.0]), 0.0);
     }

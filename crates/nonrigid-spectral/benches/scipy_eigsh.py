@@ -62,8 +62,12 @@ def main():
         w, ts = solve(L, M, k)
         ours = np.fromfile(f"{d}/evals_{k}.f64", dtype="<f8")
         tr = float(open(f"{d}/time_{k}.txt").read())
-        scale = np.maximum(np.abs(w), 1e-8 * np.abs(w).max())
-        diff = np.max(np.abs(ours - w) / scale)
+        # As `nonrigid bench spectrum`: relative to the larger of the two, except null
+        # eigenvalues (both within 1e-9 of the top, zero to round-off), relative to the top.
+        top = np.abs(w).max()
+        big = np.maximum(np.abs(ours), np.abs(w))
+        scale = np.where(big <= 1e-9 * top, top, big)
+        diff = np.max(np.abs(ours - w) / np.maximum(scale, np.finfo(float).tiny))
         ok = "ok" if diff <= 1e-6 else "MISMATCH"
         print(f"{k:>5} {ts:>9.3f} {tr:>9.3f} {ts / tr:>7.2f} {diff:>13.2e} {ok}")
 
