@@ -12,7 +12,10 @@
 //! operations, and the mass weighting between the two solves of the squared operator happens in
 //! the permuted, interleaved order, so the block is gathered and scattered once per step. The
 //! Chebyshev filter's three-term recurrence writes the next solve's weighted right-hand side in
-//! the same pass as the next term, one pass over the block per degree instead of two. The
+//! the same pass as the next term, one pass over the block per degree instead of two. Each
+//! thread sweeps the whole factor for its share of the columns: giving the threads separate
+//! subtrees of the elimination tree instead was no faster, since two simultaneous sweeps read
+//! the factor through the shared cache about once (`docs/benchmarks.md`). The
 //! kernels are compiled for AVX-512 or AVX2 when the CPU has them
 //! ([`nonrigid_mesh::simd::with_wide_simd`]; no FMA contraction, so the arithmetic is the plain
 //! multiply-then-subtract of the portable path), with unchecked indexing on the invariants that
