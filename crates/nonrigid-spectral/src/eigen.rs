@@ -2166,22 +2166,44 @@ fn ritz_vectors_into(
     mut dst: MatMut<'_, f64>,
     locked: usize,
 ) {
+    use rayon::prelude::*;
     let p = dst.ncols();
     let locked = locked.min(known);
-    matmul(
-        dst.rb_mut(),
-        Accum::Replace,
-        basis.v().subcols(locked, known - locked),
-        y.as_ref().subrows(locked, known - locked).subcols(first, p),
-        1.0,
-        Par::rayon(0),
-    );
+    // By row chunks, one product each, in parallel: every chunk of the vertex-major basis is
+    // read once (faer's own parallel split of this product read it several times and scaled
+    // to 1.25x on two threads), and the result does not depend on the thread count.
+    let v = basis.v().subcols(locked, known - locked);
+    let yk = y.as_ref().subrows(locked, known - locked).subcols(first, p);
+    let mut chunks = Vec::new();
+    let mut rest = dst.rb_mut();
+    let mut start = 0;
+    while rest.nrows() > 0 {
+        let len = RITZ_ROW_CHUNK.min(rest.nrows());
+        let (top, bottom) = rest.split_at_row_mut(len);
+        chunks.push((start, top));
+        start += len;
+        rest = bottom;
+    }
+    chunks.into_par_iter().for_each(|(start, chunk)| {
+        let len = chunk.nrows();
+        matmul(
+            chunk,
+            Accum::Replace,
+            v.subrows(start, len),
+            yk,
+            1.0,
+            Par::Seq,
+        );
+    });
     for c in 0..p {
         if let Some(i) = (0..locked).find(|&i| y[(i, first + c)] != 0.0) {
             dst.rb_mut().col_mut(c).copy_from(basis.v().col(i));
         }
     }
 }
+
+/// Rows per task of the Ritz-vector product ([`ritz_vectors_into`]).
+const RITZ_ROW_CHUNK: usize = 512;
 
 /// A checkpoint between restarts: when the estimates say so, compute true residuals.
 #[allow(clippy::too_many_arguments)]
