@@ -112,7 +112,7 @@
 //! and falls back to it, with a warning, wherever it misses the tolerance.
 //!
 //! Hand-written because no Rust crate solves the generalized shift-invert problem over a sparse
-//! factorisation. Block 16, the filter's degree, cut and basis are measured defaults; the
+//! factorisation. Block 16 (8 below 100 pairs), the filter's degree, cut and basis are measured defaults; the
 //! measurements, the clustered spectrum of a coiled tube, and what was tried and dropped (other
 //! blocks and bases, LOBPCG, spectrum slicing, delayed reorthogonalisation, hierarchical subspace
 //! iteration) are in `docs/benchmarks.md`.
@@ -161,7 +161,7 @@ pub struct EigenOptions {
     pub power: usize,
     /// Relative true-residual tolerance (default 1e-8).
     pub tol: f64,
-    /// Lanczos block size; 0 picks 16.
+    /// Lanczos block size; 0 picks 16, or 8 below [`SMALL_BLOCK_BELOW_K`] pairs.
     pub block_size: usize,
     /// Largest Krylov basis before a restart; 0 picks `3k/2 + 5 block` on the Chebyshev filter,
     /// `5k/2 + block` on a power of the operator.
@@ -841,14 +841,22 @@ fn lambda_of(t: f64, sigma: f64, power: usize) -> f64 {
     sigma + 1.0 / theta
 }
 
+/// The Lanczos block: [`EigenOptions::block_size`], or 16, or 8 below [`SMALL_BLOCK_BELOW_K`]
+/// pairs, where a basis of `3k/2 + 5 b` columns leaves a block of 16 too few steps (measured:
+/// `docs/benchmarks.md`).
 fn block_size(opts: &EigenOptions, k: usize) -> usize {
     let b = if opts.block_size > 0 {
         opts.block_size
+    } else if k < SMALL_BLOCK_BELOW_K {
+        8
     } else {
         16
     };
     b.min(k.max(2))
 }
+
+/// Below this many pairs the default block is 8 instead of 16 ([`block_size`]).
+pub const SMALL_BLOCK_BELOW_K: usize = 100;
 
 /// The largest basis before a restart: [`EigenOptions::max_basis`], or `3k/2 + 5 b` on the
 /// Chebyshev filter and `5k/2 + b` on a power of the operator (measured defaults, see
