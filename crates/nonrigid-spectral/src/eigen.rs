@@ -855,7 +855,7 @@ fn block_size(opts: &EigenOptions, k: usize) -> usize {
     b.min(k.max(2))
 }
 
-/// Below this many pairs the default block is 8 instead of 16 ([`block_size`]).
+/// Below this many pairs the default block ([`EigenOptions::block_size`] 0) is 8 instead of 16.
 pub const SMALL_BLOCK_BELOW_K: usize = 100;
 
 /// The largest basis before a restart: [`EigenOptions::max_basis`], or `3k/2 + 5 b` on the
