@@ -14,15 +14,18 @@ fn nonrigid() -> Command {
     Command::new(env!("CARGO_BIN_EXE_nonrigid"))
 }
 
-/// A slightly irregular torus (no repeated eigenvalues) of 24 x 12 vertices.
-fn write_torus(path: &Path) {
+/// A slightly irregular torus (no repeated eigenvalues) of 24 x 12 vertices, written to
+/// `torus.off` in `dir`; its path.
+fn torus_in(dir: &TempDir) -> std::path::PathBuf {
+    let path = dir.path().join("torus.off");
     let mut m = torus(1.0, 0.4, 24, 12);
     for (i, p) in m.positions.iter_mut().enumerate() {
         p[0] *= 1.15;
         p[2] *= 0.9 + 0.1 * p[1];
         p[1] += 0.01 * ((i * 7919 % 97) as f64 / 97.0 - 0.5);
     }
-    nonrigid_mesh::io::write_mesh(path, &m).unwrap();
+    nonrigid_mesh::io::write_mesh(&path, &m).unwrap();
+    path
 }
 
 /// `nonrigid bench spectrum MESH ARGS... --json JSON`, which must succeed; its stdout.
@@ -51,8 +54,7 @@ fn json_of(path: &Path) -> serde_json::Value {
 #[test]
 fn without_scipy_it_times_our_solver_and_says_the_reference_was_skipped() {
     let dir = TempDir::new();
-    let mesh = dir.path().join("torus.off");
-    write_torus(&mesh);
+    let mesh = torus_in(&dir);
     let json = dir.path().join("bench.json");
     let stdout = bench_ok(
         &mesh,
@@ -92,8 +94,7 @@ fn with_scipy_both_solvers_run_on_the_same_operator_and_agree() {
         }
     };
     let dir = TempDir::new();
-    let mesh = dir.path().join("torus.off");
-    write_torus(&mesh);
+    let mesh = torus_in(&dir);
     let json = dir.path().join("bench.json");
     let stdout = bench_ok(
         &mesh,
@@ -120,8 +121,7 @@ fn with_scipy_both_solvers_run_on_the_same_operator_and_agree() {
 #[test]
 fn a_bad_mesh_or_k_zero_is_a_clear_error_before_any_timing() {
     let dir = TempDir::new();
-    let good = dir.path().join("torus.off");
-    write_torus(&good);
+    let good = torus_in(&dir);
     let bad = dir.path().join("broken.off");
     std::fs::write(&bad, "OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1 7\n").unwrap();
     let out = nonrigid()

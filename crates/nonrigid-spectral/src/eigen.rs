@@ -1181,15 +1181,8 @@ fn cholqr_pass(mass: &[f64], w: &mut Mat<f64>, orig: Option<&[f64]>) -> Option<M
         }
     }
     // W <- W R^-1, row chunks in parallel: column c = (w_c - sum_{q<c} r_qc q_q) / r_cc.
-    let mut chunks = Vec::new();
-    let mut rest = w.as_mut();
-    while rest.nrows() > 0 {
-        let len = BLOCK_ROW_CHUNK.min(rest.nrows());
-        let (top, bottom) = rest.split_at_row_mut(len);
-        chunks.push(top);
-        rest = bottom;
-    }
-    chunks.into_par_iter().for_each(|mut chunk| {
+    let chunks = row_chunks_mut(w.as_mut(), BLOCK_ROW_CHUNK);
+    chunks.into_par_iter().for_each(|(_, mut chunk)| {
         for c in 0..b {
             let (done, mut cur) = chunk.rb_mut().split_at_col_mut(c);
             let col = cur
@@ -1210,34 +1203,69 @@ fn cholqr_pass(mass: &[f64], w: &mut Mat<f64>, orig: Option<&[f64]>) -> Option<M
 }
 
 /// `mw = M w`, the columns in parallel.
-fn weigh_columns(mass: &[f64], w: MatRef<'_, f64>, mut mw: MatMut<'_, f64>) {
+fn weigh_columns(mass: &[f64], w: MatRef<'_, f64>, mw: MatMut<'_, f64>) {
     use rayon::prelude::*;
-    let b = w.ncols();
-    let mut cols = Vec::with_capacity(b);
-    let mut rest = mw.rb_mut();
-    while rest.ncols() > 0 {
-        let (a, r) = rest.split_at_col_mut(1);
-        cols.push(a);
-        rest = r;
-    }
-    cols.into_par_iter().enumerate().for_each(|(c, mut dst)| {
-        let src = w.col(c).try_as_col_major().unwrap().as_slice();
-        let dst = dst
-            .rb_mut()
-            .col_mut(0)
-            .try_as_col_major_mut()
-            .unwrap()
-            .as_slice_mut();
-        for ((d, &x), &m) in dst.iter_mut().zip(src).zip(mass) {
-            *d = m * x;
-        }
-    });
+    columns_mut(mw)
+        .into_par_iter()
+        .enumerate()
+        .for_each(|(c, dst)| {
+            let src = w.col(c).try_as_col_major().unwrap().as_slice();
+            for ((d, &x), &m) in dst.iter_mut().zip(src).zip(mass) {
+                *d = m * x;
+            }
+        });
 }
 
 /// `a -= r * b`.
 #[inline]
 fn axpy(a: &mut [f64], r: f64, b: &[f64]) {
     a.iter_mut().zip(b).for_each(|(a, b)| *a -= r * b);
+}
+
+/// `m` cut into consecutive row blocks of at most `rows` rows, each with its first row: the
+/// units of the row-parallel block passes (fixed by the row count, never by the thread count).
+pub(crate) fn row_chunks_mut<T>(m: MatMut<'_, T>, rows: usize) -> Vec<(usize, MatMut<'_, T>)> {
+    let mut out = Vec::new();
+    let mut rest = m;
+    let mut start = 0;
+    while rest.nrows() > 0 {
+        let len = rows.min(rest.nrows());
+        let (top, bottom) = rest.split_at_row_mut(len);
+        out.push((start, top));
+        start += len;
+        rest = bottom;
+    }
+    out
+}
+
+/// The columns of the column-major `w` as slices.
+pub(crate) fn column_slices(w: MatRef<'_, f64>) -> Vec<&[f64]> {
+    (0..w.ncols())
+        .map(|r| w.col(r).try_as_col_major().unwrap().as_slice())
+        .collect()
+}
+
+/// The columns of the column-major `m` as mutable slices, for passes over them in parallel.
+pub(crate) fn columns_mut(m: MatMut<'_, f64>) -> Vec<&mut [f64]> {
+    let mut out = Vec::with_capacity(m.ncols());
+    let mut rest = m;
+    while rest.ncols() > 0 {
+        let (a, r) = rest.split_at_col_mut(1);
+        out.push(a.col_mut(0).try_as_col_major_mut().unwrap().as_slice_mut());
+        rest = r;
+    }
+    out
+}
+
+/// `w_chunk -= p` with `p^T` stored column-major in `pt` (`b x len`, `pt[i * b + r]` is row `i`,
+/// column `r`): the last step of the row-chunked `w -= v c` products.
+fn subtract_transposed<T: Copy + Into<f64>>(wc: MatMut<'_, f64>, pt: &[T]) {
+    let b = wc.ncols();
+    for (r, col) in columns_mut(wc).into_iter().enumerate() {
+        for (i, x) in col.iter_mut().enumerate() {
+            *x -= pt[i * b + r].into();
+        }
+    }
 }
 
 /// The symbolic and numeric sparse Cholesky (LLT, AMD ordering; supernodal or simplicial by
@@ -1329,48 +1357,27 @@ fn gemm_tn(v: MatRef<'_, f64>, w: MatRef<'_, f64>, mut c: MatMut<'_, f64>) {
 /// `w_chunk^T -= c^T V_chunk^T`, whose large operand needs no packing (about 27 GFLOP/s).
 fn gemm_nn_sub(vt: MatRef<'_, f64>, c: MatRef<'_, f64>, w: MatMut<'_, f64>) {
     use rayon::prelude::*;
-    let n = vt.ncols();
     let b = w.ncols();
-    let chunks: Vec<(usize, MatMut<'_, f64>)> = {
-        let mut out = Vec::new();
-        let mut rest = w;
-        let mut start = 0;
-        while start < n {
-            let len = NN_ROW_CHUNK.min(n - start);
-            let (top, bottom) = rest.split_at_row_mut(len);
-            out.push((start, top));
-            rest = bottom;
-            start += len;
-        }
-        out
-    };
-    chunks.into_par_iter().for_each(|(start, mut wc)| {
-        let len = wc.nrows();
-        // `p^T = c^T V_chunk^T` into a reused buffer, then `w_chunk -= p` in one pass (the
-        // same bits as accumulating into a transposed copy of `w_chunk`, without the two copies).
-        let mut buf = crate::scratch::take(b * len);
-        let mut pt = MatMut::from_column_major_slice_mut(&mut buf, b, len);
-        matmul(
-            pt.rb_mut(),
-            Accum::Replace,
-            c.transpose(),
-            vt.subcols(start, len),
-            1.0,
-            Par::Seq,
-        );
-        for r in 0..b {
-            let col = wc
-                .rb_mut()
-                .col_mut(r)
-                .try_as_col_major_mut()
-                .unwrap()
-                .as_slice_mut();
-            for (i, x) in col.iter_mut().enumerate() {
-                *x -= buf[i * b + r];
-            }
-        }
-        crate::scratch::put(buf);
-    });
+    row_chunks_mut(w, NN_ROW_CHUNK)
+        .into_par_iter()
+        .for_each(|(start, wc)| {
+            let len = wc.nrows();
+            // `p^T = c^T V_chunk^T` into a reused buffer, then `w_chunk -= p` in one pass (the
+            // same bits as accumulating into a transposed copy of `w_chunk`, without the two
+            // copies).
+            let mut buf = crate::scratch::take(b * len);
+            let pt = MatMut::from_column_major_slice_mut(&mut buf, b, len);
+            matmul(
+                pt,
+                Accum::Replace,
+                c.transpose(),
+                vt.subcols(start, len),
+                1.0,
+                Par::Seq,
+            );
+            subtract_transposed(wc, &buf);
+            crate::scratch::put(buf);
+        });
 }
 
 /// `w -= v c` like [`gemm_nn_sub`], with `v^T` and `c` rounded to `f32` and the product
@@ -1378,46 +1385,24 @@ fn gemm_nn_sub(vt: MatRef<'_, f64>, c: MatRef<'_, f64>, w: MatMut<'_, f64>) {
 /// few correct digits, at twice the vector width and half the memory traffic.
 fn gemm_nn_sub_f32(vt: MatRef<'_, f32>, c: MatRef<'_, f64>, w: MatMut<'_, f64>) {
     use rayon::prelude::*;
-    let n = vt.ncols();
     let b = w.ncols();
     let c32 = Mat::<f32>::from_fn(c.nrows(), c.ncols(), |i, k| c[(i, k)] as f32);
-    let chunks: Vec<(usize, MatMut<'_, f64>)> = {
-        let mut out = Vec::new();
-        let mut rest = w;
-        let mut start = 0;
-        while start < n {
-            let len = NN_ROW_CHUNK.min(n - start);
-            let (top, bottom) = rest.split_at_row_mut(len);
-            out.push((start, top));
-            rest = bottom;
-            start += len;
-        }
-        out
-    };
-    chunks.into_par_iter().for_each(|(start, mut wc)| {
-        let len = wc.nrows();
-        let mut buf = vec![0.0f32; b * len];
-        let mut pt = MatMut::from_column_major_slice_mut(&mut buf, b, len);
-        matmul(
-            pt.rb_mut(),
-            Accum::Replace,
-            c32.transpose(),
-            vt.subcols(start, len),
-            1.0f32,
-            Par::Seq,
-        );
-        for r in 0..b {
-            let col = wc
-                .rb_mut()
-                .col_mut(r)
-                .try_as_col_major_mut()
-                .unwrap()
-                .as_slice_mut();
-            for (i, x) in col.iter_mut().enumerate() {
-                *x -= buf[i * b + r] as f64;
-            }
-        }
-    });
+    row_chunks_mut(w, NN_ROW_CHUNK)
+        .into_par_iter()
+        .for_each(|(start, wc)| {
+            let len = wc.nrows();
+            let mut buf = vec![0.0f32; b * len];
+            let pt = MatMut::from_column_major_slice_mut(&mut buf, b, len);
+            matmul(
+                pt,
+                Accum::Replace,
+                c32.transpose(),
+                vt.subcols(start, len),
+                1.0f32,
+                Par::Seq,
+            );
+            subtract_transposed(wc, &buf);
+        });
 }
 
 /// The largest coefficient, relative to its column's norm, that the round-off pass removes in
@@ -1482,27 +1467,7 @@ impl<'a> Basis<'a> {
     fn set_cols(&mut self, start: usize, src: MatRef<'_, f64>) {
         let (n, cap, b) = (self.n, self.cap, src.ncols());
         assert!(start + b <= cap && src.nrows() == n);
-        let cols: Vec<&[f64]> = match (0..b)
-            .map(|r| src.col(r).try_as_col_major().map(|c| c.as_slice()))
-            .collect::<Option<Vec<_>>>()
-        {
-            Some(c) => c,
-            None => {
-                MatMut::from_column_major_slice_mut(&mut self.vt_buf, cap, n)
-                    .subrows_mut(start, b)
-                    .copy_from(src.transpose());
-                for (dst, d32) in self
-                    .vt_buf
-                    .chunks_exact(cap)
-                    .zip(self.vt32.chunks_exact_mut(cap))
-                {
-                    for (d, e) in dst[start..start + b].iter().zip(&mut d32[start..start + b]) {
-                        *e = *d as f32;
-                    }
-                }
-                return;
-            }
-        };
+        let cols = column_slices(src);
         // A vertex's `b` values are contiguous in the vertex-major buffer: write them row by
         // row from the `b` column slices (faer's generic transposed copy was about 5% of a
         // solve at 10K vertices, perf).
@@ -1565,15 +1530,12 @@ impl<'a> Basis<'a> {
         let mut mw = MatMut::from_column_major_slice_mut(&mut mw_buf, n, b);
         let mut c = Mat::<f64>::zeros(j, b);
         let mass = self.mass;
-        let weigh = |w: MatRef<'_, f64>, mw: &mut MatMut<'_, f64>| {
-            weigh_columns(mass, w, mw.rb_mut());
-        };
         let mut pass =
             |lo: usize, w: &mut MatMut<'_, f64>, coef: &mut Mat<f64>, norms: Option<&[f64]>| {
                 let vw = self.v().subcols(lo, j - lo);
                 let vtw = self.vt().subrows(lo, j - lo);
                 let mut cw = c.as_mut().subrows_mut(0, j - lo);
-                weigh(w.as_ref(), &mut mw);
+                weigh_columns(mass, w.as_ref(), mw.rb_mut());
                 gemm_tn(vw, mw.as_ref(), cw.rb_mut());
                 // Round-off coefficients (at most F32_PASS_LIMIT of their column's norm) are removed
                 // with the f32 copy: the product's relative error, about 1e-7, then leaves at most
@@ -1605,8 +1567,8 @@ impl<'a> Basis<'a> {
                 .any(|(&bf, &af)| !(af > std::f64::consts::FRAC_1_SQRT_2 * bf))
         {
             SECOND_PASS_COUNT.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-            let before = m_norms(mass, w.as_ref());
-            pass(0, &mut w, &mut coef, Some(&before));
+            // `after` is the norms of `w` as it now stands.
+            pass(0, &mut w, &mut coef, Some(&after));
         }
         crate::scratch::put(mw_buf);
         coef
@@ -2182,16 +2144,7 @@ fn ritz_vectors_into(
     // to 1.25x on two threads), and the result does not depend on the thread count.
     let v = basis.v().subcols(locked, known - locked);
     let yk = y.as_ref().subrows(locked, known - locked).subcols(first, p);
-    let mut chunks = Vec::new();
-    let mut rest = dst.rb_mut();
-    let mut start = 0;
-    while rest.nrows() > 0 {
-        let len = RITZ_ROW_CHUNK.min(rest.nrows());
-        let (top, bottom) = rest.split_at_row_mut(len);
-        chunks.push((start, top));
-        start += len;
-        rest = bottom;
-    }
+    let chunks = row_chunks_mut(dst.rb_mut(), RITZ_ROW_CHUNK);
     chunks.into_par_iter().for_each(|(start, chunk)| {
         let len = chunk.nrows();
         matmul(

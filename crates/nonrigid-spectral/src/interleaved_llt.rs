@@ -21,7 +21,7 @@
 //! multiply-then-subtract of the portable path), with unchecked indexing on the invariants that
 //! [`InterleavedLlt::new`] verifies.
 
-use faer::reborrow::{Reborrow, ReborrowMut};
+use faer::reborrow::Reborrow;
 use faer::sparse::linalg::cholesky::SymbolicCholeskyRaw;
 use faer::sparse::linalg::SupernodalThreshold;
 use faer::{MatMut, MatRef, Par};
@@ -149,35 +149,22 @@ impl InterleavedLlt {
     }
 
     /// The columns of `w` into `y` in the permuted, interleaved layout (`y[i * p + r]` is row
-    /// `perm[i]` of column `r`), each row times its weight when `weighted`.
-    fn gather(&self, w: MatRef<'_, f64>, y: &mut [f64], weighted: bool) {
+    /// `perm[i]` of column `r`), each row times its weight.
+    fn gather_weighted(&self, w: MatRef<'_, f64>, y: &mut [f64]) {
         let p = w.ncols();
-        let cols: Vec<&[f64]> = (0..p)
-            .map(|r| w.col(r).try_as_col_major().unwrap().as_slice())
-            .collect();
+        let cols = crate::eigen::column_slices(w);
         for ((row, &o), &d) in y.chunks_exact_mut(p).zip(&self.perm).zip(&self.weights) {
             for (v, col) in row.iter_mut().zip(&cols) {
-                *v = if weighted {
-                    d * col[o as usize]
-                } else {
-                    col[o as usize]
-                };
+                *v = d * col[o as usize];
             }
         }
     }
 
-    /// The inverse of [`InterleavedLlt::gather`] without weights: `y` back into the columns of `w`.
-    fn scatter(&self, y: &[f64], mut w: MatMut<'_, f64>) {
+    /// The inverse of [`InterleavedLlt::gather_weighted`] without weights: `y` back into the
+    /// columns of `w`.
+    fn scatter(&self, y: &[f64], w: MatMut<'_, f64>) {
         let p = w.ncols();
-        let n = self.n;
-        let mut cols: Vec<&mut [f64]> = Vec::with_capacity(p);
-        let mut rest = w.rb_mut();
-        while rest.ncols() > 0 {
-            let (a, r) = rest.split_at_col_mut(1);
-            cols.push(a.col_mut(0).try_as_col_major_mut().unwrap().as_slice_mut());
-            rest = r;
-        }
-        debug_assert!(cols.iter().all(|c| c.len() == n));
+        let mut cols = crate::eigen::columns_mut(w);
         for (row, &o) in y.chunks_exact(p).zip(&self.perm) {
             for (&v, col) in row.iter().zip(cols.iter_mut()) {
                 col[o as usize] = v;
@@ -242,12 +229,10 @@ impl InterleavedLlt {
     }
 
     /// The columns of `w` into `x` in the permuted, interleaved layout of
-    /// [`InterleavedLlt::gather`], and the same rows times their weights into `dx`.
+    /// [`InterleavedLlt::gather_weighted`], and the same rows times their weights into `dx`.
     fn gather_weighted_pair(&self, w: MatRef<'_, f64>, x: &mut [f64], dx: &mut [f64]) {
         let p = w.ncols();
-        let cols: Vec<&[f64]> = (0..p)
-            .map(|r| w.col(r).try_as_col_major().unwrap().as_slice())
-            .collect();
+        let cols = crate::eigen::column_slices(w);
         for (((xr, dr), &o), &d) in x
             .chunks_exact_mut(p)
             .zip(dx.chunks_exact_mut(p))
@@ -266,7 +251,7 @@ impl InterleavedLlt {
         let (n, p) = (self.n, w.ncols());
         let permuted = &self.weights;
         let mut y = crate::scratch::take(n * p);
-        self.gather(w.rb(), &mut y, true);
+        self.gather_weighted(w.rb(), &mut y);
         for step in 0..power {
             if step > 0 {
                 for (row, &d) in y.chunks_exact_mut(p).zip(permuted) {
@@ -414,6 +399,14 @@ mod tests {
     use faer::sparse::{SparseColMat, Triplet};
     use faer::Mat;
 
+    /// The largest `f(i, r)` over the rows `i < n` and columns `r < p` of a block.
+    fn max_entry(n: usize, p: usize, f: impl Fn(usize, usize) -> f64) -> f64 {
+        (0..p)
+            .flat_map(|r| (0..n).map(move |i| (i, r)))
+            .map(|(i, r)| f(i, r))
+            .fold(0.0f64, f64::max)
+    }
+
     /// A random sparse SPD matrix: a ring with random chords, diagonally dominant.
     fn spd(n: usize) -> SparseColMat<usize, f64> {
         let mut t = Vec::new();
@@ -467,10 +460,7 @@ mod tests {
                     );
                     y = Mat::from_fn(n, p, |i, r| ky[(i, r)] / weights[i]);
                 }
-                let err = (0..p)
-                    .flat_map(|r| (0..n).map(move |i| (i, r)))
-                    .map(|(i, r)| (y[(i, r)] - x0[(i, r)]).abs())
-                    .fold(0.0f64, f64::max);
+                let err = max_entry(n, p, |i, r| (y[(i, r)] - x0[(i, r)]).abs());
                 assert!(err < 1e-10, "p = {p}, power = {power}: error {err}");
             }
         }
@@ -503,14 +493,8 @@ mod tests {
                     });
                     prev = std::mem::replace(&mut cur, next);
                 }
-                let scale = (0..p)
-                    .flat_map(|r| (0..n).map(move |i| (i, r)))
-                    .map(|(i, r)| cur[(i, r)].abs())
-                    .fold(0.0f64, f64::max);
-                let err = (0..p)
-                    .flat_map(|r| (0..n).map(move |i| (i, r)))
-                    .map(|(i, r)| (got[(i, r)] - cur[(i, r)]).abs())
-                    .fold(0.0f64, f64::max);
+                let scale = max_entry(n, p, |i, r| cur[(i, r)].abs());
+                let err = max_entry(n, p, |i, r| (got[(i, r)] - cur[(i, r)]).abs());
                 assert!(
                     scale > 1.0,
                     "p = {p}, degree {degree}: the filter grew nothing"
@@ -567,10 +551,7 @@ mod tests {
                 1.0,
                 Par::Seq,
             );
-            let err = (0..p)
-                .flat_map(|r| (0..n).map(move |i| (i, r)))
-                .map(|(i, r)| (kx[(i, r)] - weights[i] * x0[(i, r)]).abs())
-                .fold(0.0f64, f64::max);
+            let err = max_entry(n, p, |i, r| (kx[(i, r)] - weights[i] * x0[(i, r)]).abs());
             assert!(err < 1e-9, "p = {p}: error {err}");
         }
     }

@@ -15,15 +15,11 @@ thread_local! {
 /// An `f32` buffer of `len` values (arbitrary contents) from this thread's one-buffer `f32`
 /// pool (the basis's rounded copy); hand it back with [`put_f32`].
 pub(crate) fn take_f32(len: usize) -> Vec<f32> {
-    let mut v = POOL_F32.with(|p| p.borrow_mut().take()).unwrap_or_default();
-    if v.len() >= len {
-        v.truncate(len);
-    } else if v.capacity() >= len {
-        v.resize(len, 0.0);
-    } else {
-        v = vec![0.0; len];
-    }
-    v
+    sized(
+        POOL_F32.with(|p| p.borrow_mut().take()).unwrap_or_default(),
+        len,
+        0.0,
+    )
 }
 
 /// Returns a buffer from [`take_f32`] (the larger of it and the kept one is kept).
@@ -40,7 +36,7 @@ pub(crate) fn put_f32(v: Vec<f32>) {
 /// values left by an earlier user, or zeros when it grew); hand it back with [`put`].
 pub(crate) fn take(len: usize) -> Vec<f64> {
     // The smallest kept buffer that is large enough, else the largest (grown).
-    let mut v = POOL
+    let v = POOL
         .with(|p| {
             let mut p = p.borrow_mut();
             let fit = (0..p.len())
@@ -50,14 +46,19 @@ pub(crate) fn take(len: usize) -> Vec<f64> {
             fit.map(|i| p.swap_remove(i))
         })
         .unwrap_or_default();
+    sized(v, len, 0.0)
+}
+
+/// `v` at length `len`: truncated, or grown within its capacity, or else replaced by a fresh
+/// zeroed allocation (calloc: large ones come as untouched zero pages, faulted in as they are
+/// first written) instead of growing and filling the old one.
+fn sized<T: Copy>(mut v: Vec<T>, len: usize, zero: T) -> Vec<T> {
     if v.len() >= len {
         v.truncate(len);
     } else if v.capacity() >= len {
-        v.resize(len, 0.0);
+        v.resize(len, zero);
     } else {
-        // A fresh zeroed allocation (calloc: large ones come as untouched zero pages, faulted in
-        // as they are first written) instead of growing and filling the old one.
-        v = vec![0.0; len];
+        v = vec![zero; len];
     }
     v
 }
