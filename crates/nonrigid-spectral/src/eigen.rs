@@ -1268,22 +1268,66 @@ fn subtract_transposed<T: Copy + Into<f64>>(wc: MatMut<'_, f64>, pt: &[T]) {
     }
 }
 
-/// The symbolic and numeric sparse Cholesky (LLT, AMD ordering; supernodal or simplicial by
-/// `supernodal`, faer's threshold, whose default lets faer choose) of the symmetric positive
-/// definite `k`, shared by the eigensolver's interleaved solves (forced supernodal) and the heat
-/// geodesics; errors are faer's, as text.
+/// Matrices with fewer rows than this are ordered by approximate minimum degree alone: on the
+/// articulated 3K-vertex meshes of the default benchmark it left 20-45% fewer factor entries
+/// than nested dissection, and the search would be wasted.
+const DISSECTION_MIN_ROWS: usize = 5000;
+
+/// The symbolic Cholesky analysis of the pattern `k` under whichever fill-reducing ordering
+/// leaves fewer factor entries: faer's approximate minimum degree or, from
+/// [`DISSECTION_MIN_ROWS`] rows, the nested dissection of [`crate::ordering`]. Minimum degree
+/// wins on meshes made of thin parts (limbs are tubes, whose best order is banded), nested
+/// dissection on large surfaces of two-dimensional extent (a fifth fewer entries on 10K- and
+/// 50K-vertex tori); the comparison costs one more symbolic analysis, a few percent of a
+/// factorisation.
+fn fill_reducing_symbolic(
+    k: faer::sparse::SymbolicSparseColMatRef<'_, usize>,
+    supernodal: SupernodalThreshold,
+) -> Result<SymbolicCholesky<usize>, String> {
+    use faer::sparse::linalg::cholesky::SymmetricOrdering;
+    let params = CholeskySymbolicParams {
+        supernodal_flop_ratio_threshold: supernodal,
+        ..Default::default()
+    };
+    let analyse = |ordering| {
+        factorize_symbolic_cholesky(k, Side::Lower, ordering, params).map_err(|e| format!("{e:?}"))
+    };
+    let minimum_degree = analyse(SymmetricOrdering::Amd)?;
+    let n = k.nrows();
+    if n < DISSECTION_MIN_ROWS {
+        return Ok(minimum_degree);
+    }
+    let order = crate::ordering::nested_dissection(n, k.col_ptr(), k.row_idx());
+    let mut inverse = vec![0usize; n];
+    for (p, &v) in order.iter().enumerate() {
+        inverse[v] = p;
+    }
+    let perm = faer::perm::PermRef::new_checked(&order, &inverse, n);
+    let dissection = analyse(SymmetricOrdering::Custom(perm))?;
+    if std::env::var_os("NONRIGID_EIGEN_TRACE").is_some() {
+        eprintln!(
+            "eigen: factor entries (with relaxed supernodes) {} by nested dissection, {} by minimum degree",
+            dissection.len_val(),
+            minimum_degree.len_val()
+        );
+    }
+    Ok(if dissection.len_val() < minimum_degree.len_val() {
+        dissection
+    } else {
+        minimum_degree
+    })
+}
+
+/// The symbolic and numeric sparse Cholesky (LLT; supernodal or simplicial by `supernodal`,
+/// faer's threshold, whose default lets faer choose) of the symmetric positive definite `k`,
+/// shared by the eigensolver's interleaved solves (forced supernodal) and the heat geodesics;
+/// errors are faer's, as text. The ordering is [`fill_reducing_symbolic`]'s.
 pub(crate) fn llt_factor(
     k: faer::sparse::SparseColMatRef<'_, usize, f64>,
     par: Par,
     supernodal: SupernodalThreshold,
 ) -> Result<(SymbolicCholesky<usize>, Vec<f64>), String> {
-    let params = CholeskySymbolicParams {
-        supernodal_flop_ratio_threshold: supernodal,
-        ..Default::default()
-    };
-    let symbolic =
-        factorize_symbolic_cholesky(k.symbolic(), Side::Lower, Default::default(), params)
-            .map_err(|e| format!("{e:?}"))?;
+    let symbolic = fill_reducing_symbolic(k.symbolic(), supernodal)?;
     let mut values = vec![0.0f64; symbolic.len_val()];
     let mut buf =
         MemBuffer::try_new(symbolic.factorize_numeric_llt_scratch::<f64>(par, Default::default()))

@@ -507,16 +507,20 @@ mod tests {
         }
     }
 
-    /// The 5-point Laplacian of an `m x m` grid plus `shift` times the identity: SPD, with the
-    /// wide supernodes (separators) and relaxed blocks of a mesh operator.
-    fn grid_laplacian(m: usize, shift: f64) -> SparseColMat<usize, f64> {
+    /// The 5-point Laplacian of an `m x m` grid, its opposite sides joined when `periodic` (a
+    /// torus), plus `shift` times the identity: SPD, with the wide supernodes (separators) and
+    /// relaxed blocks of a mesh operator.
+    fn grid_laplacian(m: usize, shift: f64, periodic: bool) -> SparseColMat<usize, f64> {
         let mut t = Vec::new();
         let id = |x: usize, y: usize| x + m * y;
         for y in 0..m {
             for x in 0..m {
                 let mut deg = 0.0;
                 for (dx, dy) in [(1i64, 0i64), (-1, 0), (0, 1), (0, -1)] {
-                    let (nx, ny) = (x as i64 + dx, y as i64 + dy);
+                    let (mut nx, mut ny) = (x as i64 + dx, y as i64 + dy);
+                    if periodic {
+                        (nx, ny) = (nx.rem_euclid(m as i64), ny.rem_euclid(m as i64));
+                    }
                     if nx >= 0 && ny >= 0 && (nx as usize) < m && (ny as usize) < m {
                         t.push(Triplet::new(id(x, y), id(nx as usize, ny as usize), -1.0));
                         deg += 1.0;
@@ -530,9 +534,16 @@ mod tests {
 
     #[test]
     fn supernodal_factor_solves_a_grid_laplacian_exactly() {
-        let m = 40;
+        // A 40 x 40 grid (minimum degree ordering) and an 80 x 80 torus (6,400 rows, where
+        // nested dissection leaves fewer entries and is chosen).
+        for (m, periodic) in [(40, false), (80, true)] {
+            solves_grid_exactly(m, periodic);
+        }
+    }
+
+    fn solves_grid_exactly(m: usize, periodic: bool) {
         let n = m * m;
-        let k = grid_laplacian(m, 0.05);
+        let k = grid_laplacian(m, 0.05, periodic);
         let weights: Vec<f64> = (0..n).map(|i| 1.0 + (i % 3) as f64 * 0.5).collect();
         let f = InterleavedLlt::new(k.as_ref(), &weights).unwrap();
         // Fill-in: more entries than the matrix's lower triangle, fewer than dense.

@@ -25,6 +25,7 @@ pub mod error;
 pub mod heat_geodesic;
 mod interleaved_llt;
 pub mod laplacian;
+mod ordering;
 mod scratch;
 pub mod signatures;
 pub mod subspace;
