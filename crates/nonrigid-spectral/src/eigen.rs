@@ -6,7 +6,8 @@
 //! Shift-invert (Ericsson and Ruhe 1980): with `sigma < 0`, `K = L - sigma M` is symmetric positive
 //! definite, and the operator `A = K^-1 M` is self-adjoint in the `M` inner product with eigenvalues
 //! `theta = 1 / (lambda - sigma)`, so the smallest `lambda` are the largest, best separated `theta`.
-//! `K` is factored once by faer's sparse Cholesky (supernodal, AMD ordering); each Lanczos step
+//! `K` is factored once by faer's sparse Cholesky (supernodal; ordered by minimum degree or by
+//! the nested dissection of `crate::ordering`, whichever leaves fewer entries); each Lanczos step
 //! solves for a whole block of right-hand sides in one sweep of the factor's columns
 //! (`crate::interleaved_llt`).
 //!

@@ -55,7 +55,8 @@ use rayon::prelude::*;
 /// Default number of sources solved together in one dense right-hand side.
 pub const DEFAULT_BLOCK: usize = 16;
 
-/// A sparse Cholesky factor (faer, AMD ordering, supernodal or simplicial as faer chooses).
+/// A sparse Cholesky factor (faer, supernodal or simplicial as faer chooses, ordered as the
+/// eigensolver's factor: minimum degree or nested dissection, whichever leaves fewer entries).
 struct Factor {
     symbolic: SymbolicCholesky<usize>,
     values: Vec<f64>,

@@ -1,8 +1,9 @@
 //! Sparse Cholesky solves for a block of right-hand sides stored *interleaved* (vertex-major:
 //! the `p` values of one row side by side), for the eigensolver's shift-invert steps.
 //!
-//! The factor is faer's supernodal LLT (AMD ordering), copied into compressed columns without
-//! the exact zeros of its relaxed supernodes; only the triangular solves are hand-written.
+//! The factor is faer's supernodal LLT (ordered by `crate::eigen::llt_factor`), copied into
+//! compressed columns without the exact zeros of its relaxed supernodes; only the triangular
+//! solves are hand-written.
 //! faer's supernodal factorisation is several times faster than its simplicial one on mesh
 //! Laplacians, but its dense-block solves and a supernodal variant of ours were slower than
 //! column sweeps on these narrow supernodes. faer solves a block four columns at a time, each
