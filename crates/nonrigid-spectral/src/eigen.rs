@@ -1278,7 +1278,7 @@ const DISSECTION_MIN_ROWS: usize = 5000;
 /// leaves fewer factor entries: faer's approximate minimum degree or, from
 /// [`DISSECTION_MIN_ROWS`] rows, the nested dissection of [`crate::ordering`]. Minimum degree
 /// wins on meshes made of thin parts (limbs are tubes, whose best order is banded), nested
-/// dissection on large surfaces of two-dimensional extent (a fifth fewer entries on 10K- and
+/// dissection on large surfaces of two-dimensional extent (a sixth fewer entries on 10K- and
 /// 50K-vertex tori); the comparison costs one more symbolic analysis, a few percent of a
 /// factorisation.
 fn fill_reducing_symbolic(
@@ -1290,21 +1290,27 @@ fn fill_reducing_symbolic(
         supernodal_flop_ratio_threshold: supernodal,
         ..Default::default()
     };
-    let analyse = |ordering| {
+    let analyse = |ordering: SymmetricOrdering<'_, usize>| {
         factorize_symbolic_cholesky(k, Side::Lower, ordering, params).map_err(|e| format!("{e:?}"))
     };
-    let minimum_degree = analyse(SymmetricOrdering::Amd)?;
     let n = k.nrows();
     if n < DISSECTION_MIN_ROWS {
-        return Ok(minimum_degree);
+        return analyse(SymmetricOrdering::Amd);
     }
-    let order = crate::ordering::nested_dissection(n, k.col_ptr(), k.row_idx());
-    let mut inverse = vec![0usize; n];
-    for (p, &v) in order.iter().enumerate() {
-        inverse[v] = p;
-    }
-    let perm = faer::perm::PermRef::new_checked(&order, &inverse, n);
-    let dissection = analyse(SymmetricOrdering::Custom(perm))?;
+    // The two analyses are independent: one per thread.
+    let (minimum_degree, dissection) = rayon::join(
+        || analyse(SymmetricOrdering::Amd),
+        || {
+            let order = crate::ordering::nested_dissection(n, k.col_ptr(), k.row_idx());
+            let mut inverse = vec![0usize; n];
+            for (p, &v) in order.iter().enumerate() {
+                inverse[v] = p;
+            }
+            let perm = faer::perm::PermRef::new_checked(&order, &inverse, n);
+            analyse(SymmetricOrdering::Custom(perm))
+        },
+    );
+    let (minimum_degree, dissection) = (minimum_degree?, dissection?);
     if std::env::var_os("NONRIGID_EIGEN_TRACE").is_some() {
         eprintln!(
             "eigen: factor entries (with relaxed supernodes) {} by nested dissection, {} by minimum degree",

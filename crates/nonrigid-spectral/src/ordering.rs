@@ -12,12 +12,14 @@
 //! block of the factor; pieces of at most [`LEAF`] vertices keep their breadth-first order.
 //!
 //! Why hand-written, and why this one: faer orders by approximate minimum degree only. On mesh
-//! operators, graphs with separators of about `sqrt n` vertices, nested dissection leaves about a
-//! fifth fewer factor entries (irregular tori: 381K against 462K at 10K vertices, 2.40M against
-//! 2.87M at 50K), and the triangular solves, most of an eigen-solve at 50K vertices, are faster by
-//! about as much. METIS's multilevel nested dissection leaves slightly fewer entries (360K,
-//! 2.24M) but took about 0.2 s at 50K vertices, as long as the solves it saves
-//! (`docs/benchmarks.md`).
+//! operators of two-dimensional extent, graphs with separators of about `sqrt n` vertices, nested
+//! dissection leaves about a sixth fewer factor entries (irregular tori: 388K against 462K at 10K
+//! vertices, 2.40M against 2.87M at 50K), and the triangular solves, most of an eigen-solve at
+//! 50K vertices, are faster by about as much. METIS's multilevel nested dissection leaves
+//! slightly fewer entries (360K, 2.24M) but took about 0.2 s at 50K vertices, as long as the
+//! solves it saves. On meshes made of thin parts minimum degree is better (a tube's best order
+//! is banded), so the caller keeps whichever leaves fewer entries (`crate::eigen::llt_factor`);
+//! the measurements are in `docs/benchmarks.md`.
 
 /// Pieces with at most this many vertices are not cut again.
 const LEAF: usize = 8;
