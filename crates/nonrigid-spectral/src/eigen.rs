@@ -1298,22 +1298,32 @@ fn fill_reducing_symbolic(
         return analyse(SymmetricOrdering::Amd);
     }
     // The two analyses are independent: one per thread.
+    let started = std::time::Instant::now();
     let (minimum_degree, dissection) = rayon::join(
-        || analyse(SymmetricOrdering::Amd),
+        || {
+            (
+                analyse(SymmetricOrdering::Amd),
+                started.elapsed().as_secs_f64(),
+            )
+        },
         || {
             let order = crate::ordering::nested_dissection(n, k.col_ptr(), k.row_idx());
+            let ordered = started.elapsed().as_secs_f64();
             let mut inverse = vec![0usize; n];
             for (p, &v) in order.iter().enumerate() {
                 inverse[v] = p;
             }
             let perm = faer::perm::PermRef::new_checked(&order, &inverse, n);
-            analyse(SymmetricOrdering::Custom(perm))
+            let analysed = analyse(SymmetricOrdering::Custom(perm));
+            (analysed, ordered, started.elapsed().as_secs_f64())
         },
     );
+    let ((minimum_degree, t_amd), (dissection, t_order, t_nd)) = (minimum_degree, dissection);
     let (minimum_degree, dissection) = (minimum_degree?, dissection?);
     if std::env::var_os("NONRIGID_EIGEN_TRACE").is_some() {
         eprintln!(
-            "eigen: factor entries (with relaxed supernodes) {} by nested dissection, {} by minimum degree",
+            "eigen: factor entries (with relaxed supernodes) {} by nested dissection (ordered in \
+             {t_order:.4} s, analysed by {t_nd:.4} s), {} by minimum degree (by {t_amd:.4} s)",
             dissection.len_val(),
             minimum_degree.len_val()
         );
