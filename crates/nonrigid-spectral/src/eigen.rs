@@ -1274,6 +1274,12 @@ fn subtract_transposed<T: Copy + Into<f64>>(wc: MatMut<'_, f64>, pt: &[T]) {
 /// than nested dissection, and the search would be wasted.
 const DISSECTION_MIN_ROWS: usize = 5000;
 
+/// Nested dissection is abandoned when minimum degree's factor (relaxed supernodes included)
+/// has fewer than this many entries per row per `log2 n`: this ordering reaches about 4.2 on
+/// surfaces of two-dimensional extent (irregular tori of 10K and 50K vertices, where minimum
+/// degree has 4.6-4.8), while on articulated meshes minimum degree has 2.3-3.3 and wins.
+const DISSECTION_ENTRIES_PER_LOG_ROW: f64 = 4.0;
+
 /// The symbolic Cholesky analysis of the pattern `k` under whichever fill-reducing ordering
 /// leaves fewer factor entries: faer's approximate minimum degree or, from
 /// [`DISSECTION_MIN_ROWS`] rows, the nested dissection of [`crate::ordering`]. Minimum degree
@@ -1297,17 +1303,25 @@ fn fill_reducing_symbolic(
     if n < DISSECTION_MIN_ROWS {
         return analyse(SymmetricOrdering::Amd);
     }
-    // The two analyses are independent: one per thread.
+    // The two analyses are independent: one per thread. Minimum degree's is usually done
+    // first, and when it already leaves fewer entries than nested dissection reaches on
+    // surfaces, the dissection is abandoned.
+    let abandon = std::sync::atomic::AtomicBool::new(false);
     let started = std::time::Instant::now();
     let (minimum_degree, dissection) = rayon::join(
         || {
-            (
-                analyse(SymmetricOrdering::Amd),
-                started.elapsed().as_secs_f64(),
-            )
+            let analysed = analyse(SymmetricOrdering::Amd);
+            if let Ok(s) = &analysed {
+                if (s.len_val() as f64)
+                    < DISSECTION_ENTRIES_PER_LOG_ROW * n as f64 * (n as f64).log2()
+                {
+                    abandon.store(true, std::sync::atomic::Ordering::Relaxed);
+                }
+            }
+            (analysed, started.elapsed().as_secs_f64())
         },
         || {
-            let order = crate::ordering::nested_dissection(n, k.col_ptr(), k.row_idx());
+            let order = crate::ordering::nested_dissection(n, k.col_ptr(), k.row_idx(), &abandon)?;
             let ordered = started.elapsed().as_secs_f64();
             let mut inverse = vec![0usize; n];
             for (p, &v) in order.iter().enumerate() {
@@ -1315,12 +1329,24 @@ fn fill_reducing_symbolic(
             }
             let perm = faer::perm::PermRef::new_checked(&order, &inverse, n);
             let analysed = analyse(SymmetricOrdering::Custom(perm));
-            (analysed, ordered, started.elapsed().as_secs_f64())
+            Some((analysed, ordered, started.elapsed().as_secs_f64()))
         },
     );
-    let ((minimum_degree, t_amd), (dissection, t_order, t_nd)) = (minimum_degree, dissection);
-    let (minimum_degree, dissection) = (minimum_degree?, dissection?);
-    if std::env::var_os("NONRIGID_EIGEN_TRACE").is_some() {
+    let (minimum_degree, t_amd) = minimum_degree;
+    let minimum_degree = minimum_degree?;
+    let trace = std::env::var_os("NONRIGID_EIGEN_TRACE").is_some();
+    let Some((dissection, t_order, t_nd)) = dissection else {
+        if trace {
+            eprintln!(
+                "eigen: factor entries (with relaxed supernodes) {} by minimum degree (by \
+                 {t_amd:.4} s), nested dissection abandoned",
+                minimum_degree.len_val()
+            );
+        }
+        return Ok(minimum_degree);
+    };
+    let dissection = dissection?;
+    if trace {
         eprintln!(
             "eigen: factor entries (with relaxed supernodes) {} by nested dissection (ordered in \
              {t_order:.4} s, analysed by {t_nd:.4} s), {} by minimum degree (by {t_amd:.4} s)",

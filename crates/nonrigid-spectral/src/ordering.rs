@@ -21,6 +21,8 @@
 //! is banded), so the caller keeps whichever leaves fewer entries (`crate::eigen::llt_factor`);
 //! the measurements are in `docs/benchmarks.md`.
 
+use std::sync::atomic::{AtomicBool, Ordering};
+
 /// Pieces with at most this many vertices are not cut again.
 const LEAF: usize = 8;
 
@@ -29,8 +31,14 @@ const WINDOW: (f64, f64) = (0.3, 0.7);
 
 /// The nested dissection order of the graph whose edges are the off-diagonal entries of the
 /// `n x n` pattern `col_ptr`/`row_idx` (compressed columns, either triangle or both):
-/// `order[p]` is the vertex eliminated at position `p`.
-pub(crate) fn nested_dissection(n: usize, col_ptr: &[usize], row_idx: &[usize]) -> Vec<usize> {
+/// `order[p]` is the vertex eliminated at position `p`. `None` when `abandon` is set before the
+/// order is complete (another thread found it not worth finishing).
+pub(crate) fn nested_dissection(
+    n: usize,
+    col_ptr: &[usize],
+    row_idx: &[usize],
+    abandon: &AtomicBool,
+) -> Option<Vec<usize>> {
     let graph = Graph::from_pattern(n, col_ptr, row_idx);
     let mut order: Vec<u32> = (0..n as u32).collect();
     let mut work = Work::new(n);
@@ -38,6 +46,9 @@ pub(crate) fn nested_dissection(n: usize, col_ptr: &[usize], row_idx: &[usize]) 
     // elimination order: the first side, the second side, then the separator.
     let mut tasks = vec![(0usize, n)];
     while let Some((lo, hi)) = tasks.pop() {
+        if abandon.load(Ordering::Relaxed) {
+            return None;
+        }
         if hi - lo <= LEAF {
             continue;
         }
@@ -53,7 +64,7 @@ pub(crate) fn nested_dissection(n: usize, col_ptr: &[usize], row_idx: &[usize]) 
             tasks.push((lo + first, lo + first + second));
         }
     }
-    order.into_iter().map(|v| v as usize).collect()
+    Some(order.into_iter().map(|v| v as usize).collect())
 }
 
 /// A symmetric adjacency without self-loops, in compressed rows.
@@ -341,6 +352,16 @@ mod tests {
         edges
     }
 
+    fn dissect_all(n: usize, col_ptr: &[usize], row_idx: &[usize]) -> Vec<usize> {
+        nested_dissection(n, col_ptr, row_idx, &AtomicBool::new(false)).expect("not abandoned")
+    }
+
+    #[test]
+    fn an_abandoned_dissection_returns_nothing() {
+        let (cp, ri) = pattern(225, &grid_edges(15));
+        assert!(nested_dissection(225, &cp, &ri, &AtomicBool::new(true)).is_none());
+    }
+
     fn assert_permutation(order: &[usize], n: usize) {
         assert_eq!(order.len(), n);
         let mut seen = vec![false; n];
@@ -371,7 +392,7 @@ mod tests {
         ];
         for (n, edges) in cases {
             let (cp, ri) = pattern(n, &edges);
-            assert_permutation(&nested_dissection(n, &cp, &ri), n);
+            assert_permutation(&dissect_all(n, &cp, &ri), n);
         }
     }
 
@@ -382,7 +403,7 @@ mod tests {
         // eliminated before it, one after the other.
         let edges: Vec<_> = (0..30).map(|i| (i, i + 1)).collect();
         let (cp, ri) = pattern(31, &edges);
-        let order = nested_dissection(31, &cp, &ri);
+        let order = dissect_all(31, &cp, &ri);
         assert_permutation(&order, 31);
         let top = *order.last().unwrap();
         assert!((9..=21).contains(&top), "top separator {top}");
@@ -398,7 +419,7 @@ mod tests {
         let edges = grid_edges(m);
         let n = m * m;
         let (cp, ri) = pattern(n, &edges);
-        let order = nested_dissection(n, &cp, &ri);
+        let order = dissect_all(n, &cp, &ri);
         // The separator: the trailing run of vertices whose removal disconnects the grid. Find
         // the smallest suffix whose removal leaves two components, and check it is short
         // (about one grid line, not a band).
@@ -458,7 +479,7 @@ mod tests {
             }
         }
         let (cp, ri) = pattern(n, &edges);
-        let order = nested_dissection(n, &cp, &ri);
+        let order = dissect_all(n, &cp, &ri);
         assert_permutation(&order, n);
         let mut inverse = vec![0; n];
         for (p, &v) in order.iter().enumerate() {
@@ -496,8 +517,8 @@ mod tests {
             lower_cp.push(lower_ri.len());
         }
         assert_eq!(
-            nested_dissection(n, &cp, &ri),
-            nested_dissection(n, &lower_cp, &lower_ri)
+            dissect_all(n, &cp, &ri),
+            dissect_all(n, &lower_cp, &lower_ri)
         );
     }
 }
