@@ -68,7 +68,8 @@
 //! when a polynomial stalls (two restarts that converge nothing new).
 //!
 //! A restart that leaves at most one block of pairs above the tolerance, by less than 100x, grows
-//! the basis by one more block instead (`EXTENSION_BLOCKS`); Rayleigh-Ritz checkpoints between
+//! the basis by one more block instead (`EXTENSION_BLOCKS`); the last block of wanted pairs, the
+//! slowest to converge, is checked first, so a growing basis skips the other Ritz vectors; Rayleigh-Ritz checkpoints between
 //! restarts are taken only when the convergence rate predicts all `k` pairs.
 //!
 //! **Convergence** is declared on the *true* residual of each wanted pair,
@@ -2323,14 +2324,54 @@ fn restart(
             "Rayleigh-Ritz eigendecomposition failed".into(),
         ));
     }
+    let amplified = theta[..k].iter().filter(|&&t| tr.amplified(t)).count();
+    let n = basis.n;
     // The wanted k Ritz vectors first: when they have converged, the other `keep - k`
-    // (about as many again) are never needed.
+    // (about as many again) are never needed. When the basis may still grow, the last block of
+    // wanted pairs, the slowest to converge, is computed and checked first: if it alone misses
+    // the tolerance by less than 100x, the basis grows without the other `k - b` vectors.
     let t0 = std::time::Instant::now();
-    let x_wanted = ritz_vectors(basis, &y, known, k, locked);
+    let mut x_wanted = vec![0.0; n * k];
+    let slowest = k.saturating_sub(b);
+    let mut slowest_res = None;
+    if may_extend && amplified == k && slowest > 0 {
+        let lam = ritz_lambdas(&theta, k, sigma, tr);
+        let tail =
+            MatMut::from_column_major_slice_mut(&mut x_wanted[slowest * n..], n, k - slowest);
+        ritz_vectors_into(basis, &y, known, slowest, tail, locked);
+        let res = true_residuals(
+            lb,
+            col_major(&x_wanted[slowest * n..], n),
+            &lam[slowest..],
+            l1,
+        );
+        let missing = res.iter().any(|&r| !(r <= opts.tol));
+        if missing && res.iter().all(|&r| r <= 100.0 * opts.tol) {
+            if std::env::var_os("NONRIGID_EIGEN_TRACE").is_some() {
+                eprintln!(
+                    "eigen: restart: Rayleigh-Ritz {t_rr:.3} s, the slowest {} Ritz vectors and residuals {:.3} s; {} of them within tol, largest {:.2e}: extending",
+                    k - slowest,
+                    t0.elapsed().as_secs_f64(),
+                    res.iter().filter(|&&r| r <= opts.tol).count(),
+                    res.iter().cloned().fold(0.0, f64::max),
+                );
+            }
+            return Ok((Outcome::Extend, conv, locked));
+        }
+        slowest_res = Some(res);
+    }
+    let computed = if slowest_res.is_some() { slowest } else { k };
+    ritz_vectors_into(
+        basis,
+        &y,
+        known,
+        0,
+        MatMut::from_column_major_slice_mut(&mut x_wanted[..computed * n], n, computed),
+        locked,
+    );
     let t_x = t0.elapsed().as_secs_f64();
     // The leading pairs (descending theta) within the tolerance, to be locked.
     let mut new_locked = 0;
-    let amplified = theta[..k].iter().filter(|&&t| tr.amplified(t)).count();
     if amplified < k && matches!(tr, Transform::Chebyshev { .. }) {
         // Ritz values approach the largest ones from below, so with a full basis the k-th still
         // under 1 says fewer than k eigenvalues lie below the filter's cut: the caller solves
@@ -2346,7 +2387,19 @@ fn restart(
     if amplified == k {
         let lam = ritz_lambdas(&theta, k, sigma, tr);
         let t0 = std::time::Instant::now();
-        let res = true_residuals(lb, col_major(&x_wanted, basis.n), &lam, l1);
+        let res = match slowest_res {
+            Some(tail) => {
+                let mut res = true_residuals(
+                    lb,
+                    col_major(&x_wanted[..slowest * n], n),
+                    &lam[..slowest],
+                    l1,
+                );
+                res.extend(tail);
+                res
+            }
+            None => true_residuals(lb, col_major(&x_wanted, n), &lam, l1),
+        };
         if std::env::var_os("NONRIGID_EIGEN_TRACE").is_some() {
             eprintln!(
                 "eigen: restart: Rayleigh-Ritz {t_rr:.3} s, Ritz vectors {t_x:.3} s, residuals {:.3} s; {} of {k} within tol, largest {:.2e} (pair {})",
