@@ -2576,6 +2576,45 @@ mod tests {
         }
     }
 
+    /// Bases just short of convergence grow by a block (the slowest block of wanted pairs is
+    /// checked first, alone): with `max_basis` from 100 to 124 columns for 60 pairs (block 8),
+    /// the first full basis leaves a few pairs above the tolerance in some of them (`extending`
+    /// in the `NONRIGID_EIGEN_TRACE` output), and every solve ends with the dense solver's pairs.
+    #[test]
+    fn a_basis_just_short_grows_and_still_gives_the_dense_pairs() {
+        let mut mesh = nonrigid_mesh::primitives::torus(1.0, 0.4, 60, 30);
+        for (i, p) in mesh.positions.iter_mut().enumerate() {
+            p[0] *= 1.1 + 0.01 * ((i * 7919) % 13) as f64 / 13.0;
+        }
+        let lb = crate::laplacian::cotangent(&mesh).unwrap();
+        let k = 60;
+        let dense = smallest_eigenpairs(
+            &lb,
+            &EigenOptions {
+                dense_below: usize::MAX,
+                ..EigenOptions::with_k(k)
+            },
+        )
+        .unwrap();
+        for max_basis in [100, 104, 108, 112, 116, 120, 124] {
+            let p = smallest_eigenpairs(
+                &lb,
+                &EigenOptions {
+                    max_basis,
+                    ..EigenOptions::with_k(k)
+                },
+            )
+            .unwrap();
+            assert_eq!(p.num_converged(1e-8), k, "basis {max_basis}");
+            for (a, b) in p.values.iter().zip(&dense.values) {
+                assert!(
+                    (a - b).abs() <= 1e-8 * b.abs().max(1.0),
+                    "basis {max_basis}: {a} vs {b}"
+                );
+            }
+        }
+    }
+
     /// An explicit Chebyshev filter finds the pairs of plain shift-invert, within the tolerance,
     /// and a cut below `lambda_k` (half the wanted pairs damped) is caught and solved again
     /// without the filter, to the same pairs.
