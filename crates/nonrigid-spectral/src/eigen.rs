@@ -1444,52 +1444,50 @@ fn gemm_tn(v: MatRef<'_, f64>, w: MatRef<'_, f64>, mut c: MatMut<'_, f64>) {
 /// against 30 for `gemm_tn` on this shape); with the transposed copy the product is computed as
 /// `w_chunk^T -= c^T V_chunk^T`, whose large operand needs no packing (about 27 GFLOP/s).
 fn gemm_nn_sub(vt: MatRef<'_, f64>, c: MatRef<'_, f64>, w: MatMut<'_, f64>) {
-    use rayon::prelude::*;
-    let b = w.ncols();
-    row_chunks_mut(w, NN_ROW_CHUNK)
-        .into_par_iter()
-        .for_each(|(start, wc)| {
-            let len = wc.nrows();
-            // `p^T = c^T V_chunk^T` into a reused buffer, then `w_chunk -= p` in one pass (the
-            // same bits as accumulating into a transposed copy of `w_chunk`, without the two
-            // copies).
-            let mut buf = crate::scratch::take(b * len);
-            let pt = MatMut::from_column_major_slice_mut(&mut buf, b, len);
-            matmul(
-                pt,
-                Accum::Replace,
-                c.transpose(),
-                vt.subcols(start, len),
-                1.0,
-                Par::Seq,
-            );
-            subtract_transposed(wc, &buf);
-            crate::scratch::put(buf);
-        });
+    // The block temporaries come from the thread's pool (`crate::scratch`).
+    gemm_nn_sub_in(vt, c, w, crate::scratch::take, crate::scratch::put);
 }
 
 /// `w -= v c` like [`gemm_nn_sub`], with `v^T` and `c` rounded to `f32` and the product
 /// accumulated in `f32`: for coefficients of the size of round-off, whose product needs only a
 /// few correct digits, at twice the vector width and half the memory traffic.
 fn gemm_nn_sub_f32(vt: MatRef<'_, f32>, c: MatRef<'_, f64>, w: MatMut<'_, f64>) {
+    let c32 = Mat::<f32>::from_fn(c.nrows(), c.ncols(), |i, k| c[(i, k)] as f32);
+    // The thread's one `f32` buffer holds the basis copy, so the temporaries are fresh.
+    gemm_nn_sub_in(vt, c32.as_ref(), w, |len| vec![0.0f32; len], drop);
+}
+
+/// The row-chunked `w -= v c` of [`gemm_nn_sub`] and [`gemm_nn_sub_f32`] in the scalar `T` of
+/// `vt` and `c`: each chunk's `p^T = c^T V_chunk^T` goes into a buffer from `take` (returned
+/// to `put`), then `w_chunk -= p` in one pass (the same bits as accumulating into a transposed
+/// copy of `w_chunk`, without the two copies).
+fn gemm_nn_sub_in<T>(
+    vt: MatRef<'_, T>,
+    c: MatRef<'_, T>,
+    w: MatMut<'_, f64>,
+    take: impl Fn(usize) -> Vec<T> + Sync,
+    put: impl Fn(Vec<T>) + Sync,
+) where
+    T: faer::traits::RealField + Copy + Into<f64>,
+{
     use rayon::prelude::*;
     let b = w.ncols();
-    let c32 = Mat::<f32>::from_fn(c.nrows(), c.ncols(), |i, k| c[(i, k)] as f32);
     row_chunks_mut(w, NN_ROW_CHUNK)
         .into_par_iter()
         .for_each(|(start, wc)| {
             let len = wc.nrows();
-            let mut buf = vec![0.0f32; b * len];
+            let mut buf = take(b * len);
             let pt = MatMut::from_column_major_slice_mut(&mut buf, b, len);
             matmul(
                 pt,
                 Accum::Replace,
-                c32.transpose(),
+                c.transpose(),
                 vt.subcols(start, len),
-                1.0f32,
+                T::one_impl(),
                 Par::Seq,
             );
             subtract_transposed(wc, &buf);
+            put(buf);
         });
 }
 
@@ -2052,6 +2050,10 @@ fn best_unconverged(
 /// (a restart recomputes about twice as many Ritz vectors and rebuilds a fifth of the basis).
 const EXTENSION_BLOCKS: usize = 1;
 
+/// "Just short": the basis grows only when every missing pair's residual is within this factor
+/// of the tolerance.
+const EXTENSION_RESIDUAL_FACTOR: f64 = 100.0;
+
 /// What [`restart`] did.
 enum Outcome {
     /// All `k` pairs converged.
@@ -2325,6 +2327,21 @@ fn restart(
         ));
     }
     let amplified = theta[..k].iter().filter(|&&t| tr.amplified(t)).count();
+    if amplified < k && matches!(tr, Transform::Chebyshev { .. }) {
+        // Ritz values approach the largest ones from below, so with a full basis the k-th still
+        // under 1 says fewer than k eigenvalues lie below the filter's cut: the caller solves
+        // again without the filter.
+        return Err(SpectralError::NotConverged {
+            converged: amplified,
+            wanted: k,
+            tol: opts.tol,
+            restarts: 0,
+            max_residual: f64::INFINITY,
+        });
+    }
+    // The wanted eigenvalues, when every wanted Ritz value is amplified (true residuals are
+    // only checked then).
+    let lam = (amplified == k).then(|| ritz_lambdas(&theta, k, sigma, tr));
     let n = basis.n;
     // The wanted k Ritz vectors first: when they have converged, the other `keep - k`
     // (about as many again) are never needed. When the basis may still grow, the last block of
@@ -2334,8 +2351,7 @@ fn restart(
     let mut x_wanted = vec![0.0; n * k];
     let slowest = k.saturating_sub(b);
     let mut slowest_res = None;
-    if may_extend && amplified == k && slowest > 0 {
-        let lam = ritz_lambdas(&theta, k, sigma, tr);
+    if let Some(lam) = lam.as_ref().filter(|_| may_extend && slowest > 0) {
         let tail =
             MatMut::from_column_major_slice_mut(&mut x_wanted[slowest * n..], n, k - slowest);
         ritz_vectors_into(basis, &y, known, slowest, tail, locked);
@@ -2346,7 +2362,11 @@ fn restart(
             l1,
         );
         let missing = res.iter().any(|&r| !(r <= opts.tol));
-        if missing && res.iter().all(|&r| r <= 100.0 * opts.tol) {
+        if missing
+            && res
+                .iter()
+                .all(|&r| r <= EXTENSION_RESIDUAL_FACTOR * opts.tol)
+        {
             if std::env::var_os("NONRIGID_EIGEN_TRACE").is_some() {
                 eprintln!(
                     "eigen: restart: Rayleigh-Ritz {t_rr:.3} s, the slowest {} Ritz vectors and residuals {:.3} s; {} of them within tol, largest {:.2e}: extending",
@@ -2372,20 +2392,7 @@ fn restart(
     let t_x = t0.elapsed().as_secs_f64();
     // The leading pairs (descending theta) within the tolerance, to be locked.
     let mut new_locked = 0;
-    if amplified < k && matches!(tr, Transform::Chebyshev { .. }) {
-        // Ritz values approach the largest ones from below, so with a full basis the k-th still
-        // under 1 says fewer than k eigenvalues lie below the filter's cut: the caller solves
-        // again without the filter.
-        return Err(SpectralError::NotConverged {
-            converged: amplified,
-            wanted: k,
-            tol: opts.tol,
-            restarts: 0,
-            max_residual: f64::INFINITY,
-        });
-    }
-    if amplified == k {
-        let lam = ritz_lambdas(&theta, k, sigma, tr);
+    if let Some(lam) = lam {
         let t0 = std::time::Instant::now();
         let res = match slowest_res {
             Some(tail) => {
@@ -2421,7 +2428,10 @@ fn restart(
             ));
         }
         let missing = res.iter().filter(|&&r| !(r <= opts.tol)).count();
-        if may_extend && missing <= b && res.iter().all(|&r| r <= 100.0 * opts.tol) {
+        let just_short = res
+            .iter()
+            .all(|&r| r <= EXTENSION_RESIDUAL_FACTOR * opts.tol);
+        if may_extend && missing <= b && just_short {
             return Ok((Outcome::Extend, conv, locked));
         }
         if opts.locking {
@@ -2506,6 +2516,16 @@ fn finish(done: Done, lb: &LaplaceBeltrami, sigma: f64, restarts: usize) -> Eige
 mod tests {
     use super::*;
 
+    /// The cotangent operator of a 60 x 30 torus stretched unevenly along x (1,800 vertices,
+    /// no repeated eigenvalues).
+    fn wobbled_torus() -> LaplaceBeltrami {
+        let mut mesh = nonrigid_mesh::primitives::torus(1.0, 0.4, 60, 30);
+        for (i, p) in mesh.positions.iter_mut().enumerate() {
+            p[0] *= 1.1 + 0.01 * ((i * 7919) % 13) as f64 / 13.0;
+        }
+        crate::laplacian::cotangent(&mesh).unwrap()
+    }
+
     fn lanczos_pairs() -> EigenPairs {
         let mesh = nonrigid_mesh::primitives::icosphere(3);
         let lb = crate::laplacian::cotangent(&mesh).unwrap();
@@ -2549,11 +2569,7 @@ mod tests {
         assert_eq!(auto_filter(&explicit, k, sigma, area), None);
         assert_ne!(explicit.cache_key(), auto.cache_key());
 
-        let mut mesh = nonrigid_mesh::primitives::torus(1.0, 0.4, 60, 30);
-        for (i, p) in mesh.positions.iter_mut().enumerate() {
-            p[0] *= 1.1 + 0.01 * ((i * 7919) % 13) as f64 / 13.0;
-        }
-        let lb = crate::laplacian::cotangent(&mesh).unwrap();
+        let lb = wobbled_torus();
         let k = 80;
         let filtered = smallest_eigenpairs(&lb, &EigenOptions::with_k(k)).unwrap();
         assert_eq!(filtered.num_converged(1e-8), k);
@@ -2582,11 +2598,7 @@ mod tests {
     /// in the `NONRIGID_EIGEN_TRACE` output), and every solve ends with the dense solver's pairs.
     #[test]
     fn a_basis_just_short_grows_and_still_gives_the_dense_pairs() {
-        let mut mesh = nonrigid_mesh::primitives::torus(1.0, 0.4, 60, 30);
-        for (i, p) in mesh.positions.iter_mut().enumerate() {
-            p[0] *= 1.1 + 0.01 * ((i * 7919) % 13) as f64 / 13.0;
-        }
-        let lb = crate::laplacian::cotangent(&mesh).unwrap();
+        let lb = wobbled_torus();
         let k = 60;
         let dense = smallest_eigenpairs(
             &lb,
@@ -2620,11 +2632,7 @@ mod tests {
     /// without the filter, to the same pairs.
     #[test]
     fn chebyshev_filter_gives_the_same_pairs_and_a_low_cut_falls_back() {
-        let mut mesh = nonrigid_mesh::primitives::torus(1.0, 0.4, 60, 30);
-        for (i, p) in mesh.positions.iter_mut().enumerate() {
-            p[0] *= 1.1 + 0.01 * ((i * 7919) % 13) as f64 / 13.0;
-        }
-        let lb = crate::laplacian::cotangent(&mesh).unwrap();
+        let lb = wobbled_torus();
         let reference = EigenOptions {
             power: 1,
             ..EigenOptions::with_k(60)
