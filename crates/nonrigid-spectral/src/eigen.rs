@@ -1185,21 +1185,26 @@ fn cholqr_pass(mass: &[f64], w: &mut Mat<f64>, orig: Option<&[f64]>) -> Option<M
     // W <- W R^-1, row chunks in parallel: column c = (w_c - sum_{q<c} r_qc q_q) / r_cc.
     let chunks = row_chunks_mut(w.as_mut(), BLOCK_ROW_CHUNK);
     chunks.into_par_iter().for_each(|(_, mut chunk)| {
-        for c in 0..b {
-            let (done, mut cur) = chunk.rb_mut().split_at_col_mut(c);
-            let col = cur
-                .rb_mut()
-                .col_mut(0)
-                .try_as_col_major_mut()
-                .unwrap()
-                .as_slice_mut();
-            for q in 0..c {
-                let qv = done.rb().col(q).try_as_col_major().unwrap().as_slice();
-                axpy(col, r[(q, c)], qv);
-            }
-            let inv = 1.0 / r[(c, c)];
-            col.iter_mut().for_each(|x| *x *= inv);
-        }
+        nonrigid_mesh::simd::with_avx2(
+            #[inline(always)]
+            || {
+                for c in 0..b {
+                    let (done, mut cur) = chunk.rb_mut().split_at_col_mut(c);
+                    let col = cur
+                        .rb_mut()
+                        .col_mut(0)
+                        .try_as_col_major_mut()
+                        .unwrap()
+                        .as_slice_mut();
+                    for q in 0..c {
+                        let qv = done.rb().col(q).try_as_col_major().unwrap().as_slice();
+                        axpy(col, r[(q, c)], qv);
+                    }
+                    let inv = 1.0 / r[(c, c)];
+                    col.iter_mut().for_each(|x| *x *= inv);
+                }
+            },
+        )
     });
     Some(r)
 }
@@ -1212,14 +1217,19 @@ fn weigh_columns(mass: &[f64], w: MatRef<'_, f64>, mw: MatMut<'_, f64>) {
         .enumerate()
         .for_each(|(c, dst)| {
             let src = w.col(c).try_as_col_major().unwrap().as_slice();
-            for ((d, &x), &m) in dst.iter_mut().zip(src).zip(mass) {
-                *d = m * x;
-            }
+            nonrigid_mesh::simd::with_avx2(
+                #[inline(always)]
+                || {
+                    for ((d, &x), &m) in dst.iter_mut().zip(src).zip(mass) {
+                        *d = m * x;
+                    }
+                },
+            )
         });
 }
 
 /// `a -= r * b`.
-#[inline]
+#[inline(always)]
 fn axpy(a: &mut [f64], r: f64, b: &[f64]) {
     a.iter_mut().zip(b).for_each(|(a, b)| *a -= r * b);
 }
@@ -1261,6 +1271,7 @@ pub(crate) fn columns_mut(m: MatMut<'_, f64>) -> Vec<&mut [f64]> {
 
 /// `w_chunk -= p` with `p^T` stored column-major in `pt` (`b x len`, `pt[i * b + r]` is row `i`,
 /// column `r`): the last step of the row-chunked `w -= v c` products.
+#[inline(always)]
 fn subtract_transposed<T: Copy + Into<f64>>(wc: MatMut<'_, f64>, pt: &[T]) {
     let b = wc.ncols();
     for (r, col) in columns_mut(wc).into_iter().enumerate() {
@@ -1486,7 +1497,10 @@ fn gemm_nn_sub_in<T>(
                 T::one_impl(),
                 Par::Seq,
             );
-            subtract_transposed(wc, &buf);
+            nonrigid_mesh::simd::with_avx2(
+                #[inline(always)]
+                || subtract_transposed(wc, &buf),
+            );
             put(buf);
         });
 }
@@ -1564,20 +1578,25 @@ impl<'a> Basis<'a> {
             .enumerate()
             .for_each(|(t, (dst, d32))| {
                 let i0 = t * BLOCK_ROW_CHUNK;
-                for (i, (dst, d32)) in dst
-                    .chunks_exact_mut(cap)
-                    .zip(d32.chunks_exact_mut(cap))
-                    .enumerate()
-                {
-                    for ((d, e), col) in dst[start..start + b]
-                        .iter_mut()
-                        .zip(&mut d32[start..start + b])
-                        .zip(&cols)
-                    {
-                        *d = col[i0 + i];
-                        *e = col[i0 + i] as f32;
-                    }
-                }
+                nonrigid_mesh::simd::with_avx2(
+                    #[inline(always)]
+                    || {
+                        for (i, (dst, d32)) in dst
+                            .chunks_exact_mut(cap)
+                            .zip(d32.chunks_exact_mut(cap))
+                            .enumerate()
+                        {
+                            for ((d, e), col) in dst[start..start + b]
+                                .iter_mut()
+                                .zip(&mut d32[start..start + b])
+                                .zip(&cols)
+                            {
+                                *d = col[i0 + i];
+                                *e = col[i0 + i] as f32;
+                            }
+                        }
+                    },
+                )
             });
     }
 
@@ -1933,7 +1952,7 @@ fn lanczos(
                 history.push((generated, conv));
                 if trace {
                     eprintln!(
-                        "eigen: check at {known} took {:.3} s (total {:.3}, solve {t_solve:.3}, orth {t_orth:.3}), done {}",
+                        "eigen: check at {known} took {:.3} s (total {:.3}, solve {t_solve:.3}, orth {t_orth:.3}), {conv} of {k} by estimate, done {}",
                         t0.elapsed().as_secs_f64(),
                         t_start.elapsed().as_secs_f64(),
                         r.is_some()

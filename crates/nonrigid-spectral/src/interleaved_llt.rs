@@ -151,6 +151,7 @@ impl InterleavedLlt {
 
     /// The columns of `w` into `y` in the permuted, interleaved layout (`y[i * p + r]` is row
     /// `perm[i]` of column `r`), each row times its weight.
+    #[inline(always)]
     fn gather_weighted(&self, w: MatRef<'_, f64>, y: &mut [f64]) {
         let p = w.ncols();
         let cols = crate::eigen::column_slices(w);
@@ -163,6 +164,7 @@ impl InterleavedLlt {
 
     /// The inverse of [`InterleavedLlt::gather_weighted`] without weights: `y` back into the
     /// columns of `w`.
+    #[inline(always)]
     fn scatter(&self, y: &[f64], w: MatMut<'_, f64>) {
         let p = w.ncols();
         let mut cols = crate::eigen::columns_mut(w);
@@ -181,6 +183,16 @@ impl InterleavedLlt {
     }
 
     fn chebyshev_part(&self, w: MatMut<'_, f64>, degree: usize, centre: f64) {
+        // The recurrence, gathers and scatters in the wide-vector context of the solves (after
+        // faer's AVX-512 kernels, baseline SSE code pays a state penalty: `nonrigid_mesh::simd`).
+        nonrigid_mesh::simd::with_wide_simd(
+            #[inline(always)]
+            || self.chebyshev_part_impl(w, degree, centre),
+        )
+    }
+
+    #[inline(always)]
+    fn chebyshev_part_impl(&self, w: MatMut<'_, f64>, degree: usize, centre: f64) {
         let (n, p) = (self.n, w.ncols());
         let weights = &self.weights;
         // prev = T_{j-1} x, cur = T_j x, both in the permuted, interleaved layout; s = D T_j x,
@@ -231,6 +243,7 @@ impl InterleavedLlt {
 
     /// The columns of `w` into `x` in the permuted, interleaved layout of
     /// [`InterleavedLlt::gather_weighted`], and the same rows times their weights into `dx`.
+    #[inline(always)]
     fn gather_weighted_pair(&self, w: MatRef<'_, f64>, x: &mut [f64], dx: &mut [f64]) {
         let p = w.ncols();
         let cols = crate::eigen::column_slices(w);
@@ -249,6 +262,15 @@ impl InterleavedLlt {
     }
 
     fn apply_part(&self, w: MatMut<'_, f64>, power: usize) {
+        // In the solves' wide-vector context, as in `chebyshev_part`.
+        nonrigid_mesh::simd::with_wide_simd(
+            #[inline(always)]
+            || self.apply_part_impl(w, power),
+        )
+    }
+
+    #[inline(always)]
+    fn apply_part_impl(&self, w: MatMut<'_, f64>, power: usize) {
         let (n, p) = (self.n, w.ncols());
         let permuted = &self.weights;
         let mut y = crate::scratch::take(n * p);
