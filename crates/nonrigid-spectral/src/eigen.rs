@@ -1143,8 +1143,9 @@ fn m_norms(mass: &[f64], w: MatRef<'_, f64>) -> Vec<f64> {
         .collect()
 }
 
-/// Rows per task of the row-parallel block passes ([`cholqr_pass`]).
-const BLOCK_ROW_CHUNK: usize = 2048;
+/// Rows per task of the row-parallel block passes ([`cholqr_pass`], `Basis::set_cols`): ten
+/// tasks at 10K vertices, where 2048 rows gave five, three on one thread and two on the other.
+const BLOCK_ROW_CHUNK: usize = 1024;
 
 /// One pass of Cholesky QR in the `M` inner product (Stathopoulos and Wu, SIAM J. Sci. Comput.
 /// 23, 2002; twice, "CholQR2", Fukaya et al. 2014): `G = W^T M W = R^T R`, then `W <- W R^-1`,
@@ -1568,9 +1569,10 @@ impl<'a> Basis<'a> {
         let (n, cap, b) = (self.n, self.cap, src.ncols());
         assert!(start + b <= cap && src.nrows() == n);
         let cols = column_slices(src);
-        // A vertex's `b` values are contiguous in the vertex-major buffer: write them row by
-        // row from the `b` column slices (faer's generic transposed copy was about 5% of a
-        // solve at 10K vertices, perf).
+        // A vertex's `b` values are contiguous in the vertex-major buffer. Each task copies
+        // its rows column by column, the reads sequential and the strided writes into lines
+        // its chunk keeps in cache (row by row, from `b` read streams at once, the copy was
+        // about twice as slow, and faer's generic transposed copy slower still).
         use rayon::prelude::*;
         self.vt_buf
             .par_chunks_mut(cap * BLOCK_ROW_CHUNK)
@@ -1581,18 +1583,11 @@ impl<'a> Basis<'a> {
                 nonrigid_mesh::simd::with_avx2(
                     #[inline(always)]
                     || {
-                        for (i, (dst, d32)) in dst
-                            .chunks_exact_mut(cap)
-                            .zip(d32.chunks_exact_mut(cap))
-                            .enumerate()
-                        {
-                            for ((d, e), col) in dst[start..start + b]
-                                .iter_mut()
-                                .zip(&mut d32[start..start + b])
-                                .zip(&cols)
-                            {
-                                *d = col[i0 + i];
-                                *e = col[i0 + i] as f32;
+                        let rows = dst.len() / cap;
+                        for (c, col) in cols.iter().enumerate() {
+                            for (i, &x) in col[i0..i0 + rows].iter().enumerate() {
+                                dst[i * cap + start + c] = x;
+                                d32[i * cap + start + c] = x as f32;
                             }
                         }
                     },
