@@ -1143,8 +1143,8 @@ fn m_norms(mass: &[f64], w: MatRef<'_, f64>) -> Vec<f64> {
         .collect()
 }
 
-/// Rows per task of the row-parallel block passes ([`cholqr_pass`], `Basis::set_cols`): ten
-/// tasks at 10K vertices, where 2048 rows gave five, three on one thread and two on the other.
+/// Rows per task of the row-parallel block passes ([`cholqr_pass`], `Basis::set_cols`): small
+/// enough that a 10K-vertex block splits into tasks that balance on two threads.
 const BLOCK_ROW_CHUNK: usize = 1024;
 
 /// One pass of Cholesky QR in the `M` inner product (Stathopoulos and Wu, SIAM J. Sci. Comput.
@@ -1570,9 +1570,9 @@ impl<'a> Basis<'a> {
         assert!(start + b <= cap && src.nrows() == n);
         let cols = column_slices(src);
         // A vertex's `b` values are contiguous in the vertex-major buffer. Each task copies
-        // its rows column by column, the reads sequential and the strided writes into lines
-        // its chunk keeps in cache (row by row, from `b` read streams at once, the copy was
-        // about twice as slow, and faer's generic transposed copy slower still).
+        // its rows column by column: the reads are sequential and the strided writes land in
+        // lines its chunk keeps in cache (measured against row-by-row and faer's transposed
+        // copy in `docs/benchmarks.md`).
         use rayon::prelude::*;
         self.vt_buf
             .par_chunks_mut(cap * BLOCK_ROW_CHUNK)

@@ -129,10 +129,17 @@ impl InterleavedLlt {
 
     /// `w <- (K^-1 D)^power w`, column chunks in parallel (one chunk per rayon thread).
     pub(crate) fn apply(&self, w: MatMut<'_, f64>, power: usize) {
-        self.in_column_parts(w, |part| self.apply_part(part, power));
+        self.in_column_parts(
+            w,
+            #[inline(always)]
+            |part| self.apply_part(part, power),
+        );
     }
 
-    /// Runs `f` on contiguous column chunks of `w` in parallel, one chunk per rayon thread.
+    /// Runs `f` on contiguous column chunks of `w` in parallel, one chunk per rayon thread, in
+    /// the wide-vector context of the solves (best an `#[inline(always)]` closure): after faer's
+    /// AVX-512 kernels, baseline SSE code in the gathers, scatters and recurrences pays a state
+    /// penalty (`nonrigid_mesh::simd`).
     fn in_column_parts(&self, w: MatMut<'_, f64>, f: impl Fn(MatMut<'_, f64>) + Sync) {
         use rayon::prelude::*;
         assert_eq!(w.nrows(), self.n);
@@ -146,7 +153,12 @@ impl InterleavedLlt {
             parts.push(a);
             rest = r;
         }
-        parts.into_par_iter().for_each(&f);
+        parts.into_par_iter().for_each(|part| {
+            nonrigid_mesh::simd::with_wide_simd(
+                #[inline(always)]
+                || f(part),
+            )
+        });
     }
 
     /// The columns of `w` into `y` in the permuted, interleaved layout (`y[i * p + r]` is row
@@ -179,20 +191,15 @@ impl InterleavedLlt {
     /// three-term recurrence `T_{j+1} = 2 X T_j - T_{j-1}` (one solve per degree), the
     /// columns split over the threads as in [`InterleavedLlt::apply`].
     pub(crate) fn apply_chebyshev(&self, w: MatMut<'_, f64>, degree: usize, centre: f64) {
-        self.in_column_parts(w, |part| self.chebyshev_part(part, degree.max(1), centre));
-    }
-
-    fn chebyshev_part(&self, w: MatMut<'_, f64>, degree: usize, centre: f64) {
-        // The recurrence, gathers and scatters in the wide-vector context of the solves (after
-        // faer's AVX-512 kernels, baseline SSE code pays a state penalty: `nonrigid_mesh::simd`).
-        nonrigid_mesh::simd::with_wide_simd(
+        self.in_column_parts(
+            w,
             #[inline(always)]
-            || self.chebyshev_part_impl(w, degree, centre),
-        )
+            |part| self.chebyshev_part(part, degree.max(1), centre),
+        );
     }
 
     #[inline(always)]
-    fn chebyshev_part_impl(&self, w: MatMut<'_, f64>, degree: usize, centre: f64) {
+    fn chebyshev_part(&self, w: MatMut<'_, f64>, degree: usize, centre: f64) {
         let (n, p) = (self.n, w.ncols());
         let weights = &self.weights;
         // prev = T_{j-1} x, cur = T_j x, both in the permuted, interleaved layout; s = D T_j x,
@@ -261,16 +268,8 @@ impl InterleavedLlt {
         }
     }
 
-    fn apply_part(&self, w: MatMut<'_, f64>, power: usize) {
-        // In the solves' wide-vector context, as in `chebyshev_part`.
-        nonrigid_mesh::simd::with_wide_simd(
-            #[inline(always)]
-            || self.apply_part_impl(w, power),
-        )
-    }
-
     #[inline(always)]
-    fn apply_part_impl(&self, w: MatMut<'_, f64>, power: usize) {
+    fn apply_part(&self, w: MatMut<'_, f64>, power: usize) {
         let (n, p) = (self.n, w.ncols());
         let permuted = &self.weights;
         let mut y = crate::scratch::take(n * p);
