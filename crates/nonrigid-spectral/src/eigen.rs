@@ -1822,9 +1822,11 @@ pub(crate) fn shifted_factor(
         .map_err(|reason| SpectralError::Factorization { sigma, reason })?;
     if std::env::var_os("NONRIGID_EIGEN_TRACE").is_some() {
         eprintln!(
-            "eigen: factor {:.3} s, {} entries",
+            "eigen: factor {:.3} s, {} entries, {} of {} columns in swept pairs",
             t_factor.elapsed().as_secs_f64(),
-            llt.nnz()
+            llt.nnz(),
+            2 * llt.pairs(),
+            lb.n()
         );
     }
     Ok(llt)
@@ -1878,9 +1880,12 @@ fn lanczos(
     let mut locked = 0usize;
     let (mut best_conv, mut stalls) = (0usize, 0usize);
     // Rayleigh-Ritz checkpoints between restarts: every `check_every` new columns once the basis
-    // holds k + b.
+    // holds k + b. Not in the first basis of the default filter, which is sized to converge where
+    // it is full: its checkpoint at k + b found about a third of the pairs on every mesh measured
+    // (tori, articulated models, 10K-50K vertices, k = 100 and 300) and cost 1.5-2% of the solve.
     let check_every = (k / 2).max(b);
-    let mut next_check = k + b;
+    let sized_filter = matches!(tr, Transform::Chebyshev { .. }) && opts.max_basis == 0;
+    let mut next_check = if sized_filter { m_max } else { k + b };
     // Columns generated so far, and (columns, pairs converged by estimate) at the last two
     // Rayleigh-Ritz steps: a checkpoint is skipped unless the recent convergence rate says all
     // `k` may be there, since one costs a dense eigensolve of the basis size (on a 3,000-vertex

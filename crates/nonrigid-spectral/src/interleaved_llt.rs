@@ -13,7 +13,14 @@
 //! operations, and the mass weighting between the two solves of the squared operator happens in
 //! the permuted, interleaved order, so the block is gathered and scattered once per step. The
 //! Chebyshev filter's three-term recurrence writes the next solve's weighted right-hand side in
-//! the same pass as the next term, one pass over the block per degree instead of two. Each
+//! the same pass as the next term, one pass over the block per degree instead of two. Two
+//! consecutive columns of a supernode are swept as a pair over the union of their rows (zeros
+//! stored where only one is non-zero, while that adds at most a third): forward, each row of the
+//! right-hand sides is loaded and stored once for both updates, in the same order and so with
+//! the same bits as two single sweeps; backward, the two columns' sums run as two independent
+//! chains, where one column alone waits on its accumulator's latency. On the 10K-vertex models
+//! about 90% of the columns are paired for 3% more stored entries, and the solves take about a
+//! quarter less time (`docs/benchmarks.md`). Each
 //! thread sweeps the whole factor for its share of the columns: giving the threads separate
 //! subtrees of the elimination tree instead was no faster, since two simultaneous sweeps read
 //! the factor through the shared cache about once (`docs/benchmarks.md`). The
@@ -39,6 +46,9 @@ pub(crate) struct InterleavedLlt {
     perm: Vec<u32>,
     /// The diagonal of `D` in permuted order.
     weights: Vec<f64>,
+    /// `paired[j]`: columns `j` and `j + 1` are swept together (column `j`'s rows are `j + 1`
+    /// followed by exactly column `j + 1`'s rows); pairs are disjoint, formed from column 0 up.
+    paired: Vec<bool>,
 }
 
 impl InterleavedLlt {
@@ -62,6 +72,7 @@ impl InterleavedLlt {
         let mut row_idx = Vec::with_capacity(values.len().saturating_sub(n));
         let mut vals = Vec::with_capacity(values.len().saturating_sub(n));
         let mut inv_diag = Vec::with_capacity(n);
+        let mut paired = Vec::with_capacity(n);
         col_ptr.push(0);
         let SymbolicCholeskyRaw::Supernodal(s) = symbolic.raw() else {
             return Err("faer returned a simplicial factor where supernodal was forced".into());
@@ -83,21 +94,52 @@ impl InterleavedLlt {
             if pattern_rows.iter().any(|&r| r < b1 || r >= n) {
                 return Err(format!("supernode {t} of the factor has rows out of order"));
             }
-            for c in 0..ncols {
-                let col = &block[c * nrows..(c + 1) * nrows];
-                inv_diag.push(col[c].recip());
-                for (r, &v) in col.iter().enumerate().skip(c + 1) {
-                    if v != 0.0 {
-                        let row = if r < ncols {
-                            b0 + r
-                        } else {
-                            pattern_rows[r - ncols]
-                        };
-                        row_idx.push(row as u32);
-                        vals.push(v);
-                    }
+            let row_of = |r: usize| {
+                if r < ncols {
+                    b0 + r
+                } else {
+                    pattern_rows[r - ncols]
                 }
-                col_ptr.push(row_idx.len());
+            };
+            let col = |c: usize| &block[c * nrows..(c + 1) * nrows];
+            let mut c = 0;
+            while c < ncols {
+                let x = col(c);
+                inv_diag.push(x[c].recip());
+                if c + 1 < ncols && pair_pays(x, col(c + 1), c) {
+                    // Column c: row c + 1 (even if zero), then the rows where either column
+                    // of the pair is non-zero; column c + 1: those same rows.
+                    let y = col(c + 1);
+                    row_idx.push(row_of(c + 1) as u32);
+                    vals.push(x[c + 1]);
+                    for r in c + 2..nrows {
+                        if x[r] != 0.0 || y[r] != 0.0 {
+                            row_idx.push(row_of(r) as u32);
+                            vals.push(x[r]);
+                        }
+                    }
+                    col_ptr.push(row_idx.len());
+                    inv_diag.push(y[c + 1].recip());
+                    for r in c + 2..nrows {
+                        if x[r] != 0.0 || y[r] != 0.0 {
+                            row_idx.push(row_of(r) as u32);
+                            vals.push(y[r]);
+                        }
+                    }
+                    col_ptr.push(row_idx.len());
+                    paired.extend([true, false]);
+                    c += 2;
+                } else {
+                    for (r, &v) in x.iter().enumerate().skip(c + 1) {
+                        if v != 0.0 {
+                            row_idx.push(row_of(r) as u32);
+                            vals.push(v);
+                        }
+                    }
+                    col_ptr.push(row_idx.len());
+                    paired.push(false);
+                    c += 1;
+                }
             }
         }
         if inv_diag.len() != n {
@@ -111,6 +153,9 @@ impl InterleavedLlt {
             None => (0..n as u32).collect(),
         };
         let weights = perm.iter().map(|&o| weights[o as usize]).collect();
+        if !pairs_are_nested(&paired, &col_ptr, &row_idx) {
+            return Err("a swept pair of factor columns does not share its rows".into());
+        }
         Ok(InterleavedLlt {
             n,
             col_ptr,
@@ -119,12 +164,18 @@ impl InterleavedLlt {
             inv_diag,
             perm,
             weights,
+            paired,
         })
     }
 
     /// Entries of the factor, diagonal included.
     pub(crate) fn nnz(&self) -> usize {
         self.vals.len() + self.n
+    }
+
+    /// Column pairs swept together ([`InterleavedLlt::paired`]).
+    pub(crate) fn pairs(&self) -> usize {
+        self.paired.iter().filter(|&&p| p).count()
     }
 
     /// `w <- (K^-1 D)^power w`, column chunks in parallel (one chunk per rayon thread).
@@ -326,18 +377,28 @@ impl InterleavedLlt {
 
     /// Forward then backward substitution with `P` right-hand sides known at compile time.
     /// Indexing is unchecked: `new` verified that every stored row index `i` of column `j`
-    /// satisfies `j < i < n`, so row `i`'s `P` values lie inside the `n * P` slice.
-    // The lane loops index a local array and a raw row pointer in step, which an iterator
-    // over one of them would not express.
+    /// satisfies `j < i < n`, so row `i`'s `P` values lie inside the `n * P` slice, and
+    /// [`pairs_are_nested`] that a pair's rows are as described at [`InterleavedLlt::paired`].
+    ///
+    /// A pair of columns `(j, j + 1)` is swept in one pass over their shared rows: forward, each
+    /// row is loaded and stored once for both updates (in the order of two single sweeps, so the
+    /// same bits); backward, both columns' sums run side by side, two independent chains where a
+    /// single column is bound by the latency of its one accumulator, and column `j`'s term of row
+    /// `j + 1` comes last instead of first.
+    // The lane loops index local arrays and raw row pointers in step, which an iterator over one
+    // of them would not express.
     #[allow(clippy::needless_range_loop)]
     #[inline(always)]
     fn solve_fixed<const P: usize>(&self, y: &mut [f64]) {
         let n = self.n;
         assert_eq!(y.len(), n * P);
+        assert_eq!(self.paired.len(), n);
         let base = y.as_mut_ptr();
-        for j in 0..n {
-            // SAFETY: j < n, so row j's P values are in bounds; rows i > j touched below are
-            // distinct from row j, so the copy `yj` and the writes do not alias.
+        let mut j = 0;
+        while j < n {
+            // SAFETY: j < n (and j + 1 < n for a pair, by `pairs_are_nested`), so rows j and j + 1
+            // are in bounds; the rows i > j (> j + 1 for a pair) touched below are distinct
+            // from them, so the copies `yj`, `ya` and the writes do not alias.
             unsafe {
                 let d = *self.inv_diag.get_unchecked(j);
                 let pj = base.add(j * P);
@@ -348,32 +409,85 @@ impl InterleavedLlt {
                     yj[r] = v;
                 }
                 let (rows, lower) = self.column_unchecked(j);
-                for (&i, &l) in rows.iter().zip(lower) {
-                    let pi = base.add(i as usize * P);
+                if *self.paired.get_unchecked(j) {
+                    let a = j + 1;
+                    let da = *self.inv_diag.get_unchecked(a);
+                    let pa = base.add(a * P);
+                    let l_aj = *lower.get_unchecked(0);
+                    let mut ya = [0.0f64; P];
                     for r in 0..P {
-                        *pi.add(r) -= l * yj[r];
+                        let v = (*pa.add(r) - l_aj * yj[r]) * da;
+                        *pa.add(r) = v;
+                        ya[r] = v;
                     }
+                    let (rows_a, lower_a) = self.column_unchecked(a);
+                    let lower_j = lower.get_unchecked(1..);
+                    for ((&i, &lj), &la) in rows_a.iter().zip(lower_j).zip(lower_a) {
+                        let pi = base.add(i as usize * P);
+                        for r in 0..P {
+                            *pi.add(r) = (*pi.add(r) - lj * yj[r]) - la * ya[r];
+                        }
+                    }
+                    j += 2;
+                } else {
+                    for (&i, &l) in rows.iter().zip(lower) {
+                        let pi = base.add(i as usize * P);
+                        for r in 0..P {
+                            *pi.add(r) -= l * yj[r];
+                        }
+                    }
+                    j += 1;
                 }
             }
         }
-        for j in (0..n).rev() {
-            // SAFETY: as above.
+        let mut top = n;
+        while top > 0 {
+            let a = top - 1;
+            // SAFETY: as above; a pair ending at `a` starts at `a - 1`.
             unsafe {
-                let pj = base.add(j * P);
-                let mut acc = [0.0f64; P];
+                let pa = base.add(a * P);
+                let mut acc_a = [0.0f64; P];
                 for r in 0..P {
-                    acc[r] = *pj.add(r);
+                    acc_a[r] = *pa.add(r);
                 }
-                let (rows, lower) = self.column_unchecked(j);
-                for (&i, &l) in rows.iter().zip(lower) {
-                    let pi = base.add(i as usize * P);
+                let (rows_a, lower_a) = self.column_unchecked(a);
+                let da = *self.inv_diag.get_unchecked(a);
+                if a > 0 && *self.paired.get_unchecked(a - 1) {
+                    let j = a - 1;
+                    let pj = base.add(j * P);
+                    let mut acc_j = [0.0f64; P];
                     for r in 0..P {
-                        acc[r] -= l * *pi.add(r);
+                        acc_j[r] = *pj.add(r);
                     }
-                }
-                let d = *self.inv_diag.get_unchecked(j);
-                for r in 0..P {
-                    *pj.add(r) = acc[r] * d;
+                    let (_, lower) = self.column_unchecked(j);
+                    let l_aj = *lower.get_unchecked(0);
+                    let lower_j = lower.get_unchecked(1..);
+                    for ((&i, &la), &lj) in rows_a.iter().zip(lower_a).zip(lower_j) {
+                        let pi = base.add(i as usize * P);
+                        for r in 0..P {
+                            let x = *pi.add(r);
+                            acc_a[r] -= la * x;
+                            acc_j[r] -= lj * x;
+                        }
+                    }
+                    let dj = *self.inv_diag.get_unchecked(j);
+                    for r in 0..P {
+                        let xa = acc_a[r] * da;
+                        *pa.add(r) = xa;
+                        *pj.add(r) = (acc_j[r] - l_aj * xa) * dj;
+                    }
+                    top -= 2;
+                } else {
+                    for (&i, &l) in rows_a.iter().zip(lower_a) {
+                        let pi = base.add(i as usize * P);
+                        for r in 0..P {
+                            acc_a[r] -= l * *pi.add(r);
+                        }
+                    }
+                    for r in 0..P {
+                        *pa.add(r) = acc_a[r] * da;
+                    }
+                    top -= 1;
                 }
             }
         }
@@ -398,21 +512,82 @@ impl InterleavedLlt {
                     .for_each(|(yi, &x)| *yi -= l * x);
             }
         }
-        for j in (0..n).rev() {
-            let (head, tail) = y.split_at_mut((j + 1) * p);
-            let yj = &mut head[j * p..];
-            acc.copy_from_slice(yj);
-            for q in self.col_ptr[j]..self.col_ptr[j + 1] {
-                let at = (self.row_idx[q] as usize - j - 1) * p;
-                let l = self.vals[q];
-                acc.iter_mut()
-                    .zip(&tail[at..at + p])
-                    .for_each(|(a, &x)| *a -= l * x);
+        // Backward, pairs as in `solve_fixed` (the same operations in the same order, so that
+        // every block width gives the same bits).
+        let mut acc_j = vec![0.0f64; p];
+        let mut top = n;
+        while top > 0 {
+            let a = top - 1;
+            let pair = a > 0 && self.paired[a - 1];
+            let (head, tail) = y.split_at_mut((a + 1) * p);
+            acc.copy_from_slice(&head[a * p..]);
+            if pair {
+                acc_j.copy_from_slice(&head[(a - 1) * p..a * p]);
             }
-            let d = self.inv_diag[j];
-            yj.iter_mut().zip(&acc).for_each(|(y, &a)| *y = a * d);
+            let lower_j = if pair {
+                &self.vals[self.col_ptr[a - 1] + 1..self.col_ptr[a]]
+            } else {
+                &[]
+            };
+            for (t, q) in (self.col_ptr[a]..self.col_ptr[a + 1]).enumerate() {
+                let at = (self.row_idx[q] as usize - a - 1) * p;
+                let l = self.vals[q];
+                let x = &tail[at..at + p];
+                acc.iter_mut().zip(x).for_each(|(s, &x)| *s -= l * x);
+                if pair {
+                    let lj = lower_j[t];
+                    acc_j.iter_mut().zip(x).for_each(|(s, &x)| *s -= lj * x);
+                }
+            }
+            let d = self.inv_diag[a];
+            let ya = &mut head[a * p..];
+            ya.iter_mut().zip(&acc).for_each(|(y, &s)| *y = s * d);
+            if pair {
+                let j = a - 1;
+                let l_aj = self.vals[self.col_ptr[j]];
+                let dj = self.inv_diag[j];
+                let (yj, ya) = head[j * p..].split_at_mut(p);
+                for ((y, &s), &xa) in yj.iter_mut().zip(&acc_j).zip(ya.iter()) {
+                    *y = (s - l_aj * xa) * dj;
+                }
+                top -= 2;
+            } else {
+                top -= 1;
+            }
         }
     }
+}
+
+/// Whether columns `c` and `c + 1` of a supernode (`x`, `y`: their dense columns, diagonal
+/// block included) are better swept as a pair over the union of their rows below `c + 1`
+/// (zeros stored where only one of them is non-zero) than singly over their own non-zeros: a
+/// row of the pair costs one load and store of the right-hand sides for two updates, and the
+/// pair is taken while the union stores at most a third more entries than the two columns'
+/// non-zeros.
+fn pair_pays(x: &[f64], y: &[f64], c: usize) -> bool {
+    let (mut own, mut union) = (0usize, 0usize);
+    for (&a, &b) in x[c + 2..].iter().zip(&y[c + 2..]) {
+        own += usize::from(a != 0.0) + usize::from(b != 0.0);
+        union += usize::from(a != 0.0 || b != 0.0);
+    }
+    3 * 2 * union <= 4 * own
+}
+
+/// Whether every pair of [`InterleavedLlt::paired`] is laid out as the sweeps assume: column `j`
+/// holds row `j + 1` first and then exactly the rows of column `j + 1`, and no column is in two
+/// pairs.
+fn pairs_are_nested(paired: &[bool], col_ptr: &[usize], row_idx: &[u32]) -> bool {
+    let n = paired.len();
+    if col_ptr.len() != n + 1 {
+        return false;
+    }
+    let rows = |j: usize| &row_idx[col_ptr[j]..col_ptr[j + 1]];
+    (0..n).filter(|&j| paired[j]).all(|j| {
+        j + 1 < n
+            && !paired[j + 1]
+            && rows(j).first() == Some(&((j + 1) as u32))
+            && rows(j)[1..] == *rows(j + 1)
+    })
 }
 
 #[cfg(test)]
@@ -587,6 +762,55 @@ mod tests {
             let err = max_entry(n, p, |i, r| (kx[(i, r)] - weights[i] * x0[(i, r)]).abs());
             assert!(err < 1e-9, "p = {p}: error {err}");
         }
+    }
+
+    #[test]
+    fn paired_sweeps_agree_with_single_column_sweeps() {
+        for (m, periodic) in [(40, false), (80, true)] {
+            let n = m * m;
+            let k = grid_laplacian(m, 0.05, periodic);
+            let weights: Vec<f64> = (0..n).map(|i| 1.0 + (i % 3) as f64 * 0.5).collect();
+            let f = InterleavedLlt::new(k.as_ref(), &weights).unwrap();
+            // The grid's supernodes make many columns pairs (about half), so the paired sweeps
+            // are exercised.
+            assert!(3 * f.pairs() >= n / 2, "{} pairs of {n} columns", f.pairs());
+            assert!(pairs_are_nested(&f.paired, &f.col_ptr, &f.row_idx));
+            let mut single = InterleavedLlt::new(k.as_ref(), &weights).unwrap();
+            single.paired.iter_mut().for_each(|p| *p = false);
+            for &p in &[16usize, 8, 4] {
+                for power in 1..=2 {
+                    let x0 = Mat::<f64>::from_fn(n, p, |i, r| ((i * 7 + r * 11) % 19) as f64 - 9.0);
+                    let (mut a, mut b) = (x0.clone(), x0.clone());
+                    f.apply(a.as_mut(), power);
+                    single.apply(b.as_mut(), power);
+                    let scale = max_entry(n, p, |i, r| b[(i, r)].abs());
+                    let err = max_entry(n, p, |i, r| (a[(i, r)] - b[(i, r)]).abs());
+                    assert!(err <= 1e-13 * scale, "m = {m}, p = {p}: {err} of {scale}");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn pairs_that_do_not_nest_are_rejected() {
+        // Columns 0 (rows 1, 2), 1 (row 2), 2 (none).
+        let (col_ptr, row_idx) = ([0usize, 2, 3, 3], [1u32, 2, 2]);
+        assert!(pairs_are_nested(&[true, false, false], &col_ptr, &row_idx));
+        assert!(pairs_are_nested(&[false, true, false], &col_ptr, &row_idx));
+        // Column 1 in two pairs; a pair past the last column; column 0 without row 1 first.
+        assert!(!pairs_are_nested(&[true, true, false], &col_ptr, &row_idx));
+        assert!(!pairs_are_nested(&[false, false, true], &col_ptr, &row_idx));
+        assert!(!pairs_are_nested(
+            &[true, false, false],
+            &[0, 1, 2, 2],
+            &[2, 2]
+        ));
+        // Column 0's rows below row 1 differ from column 1's.
+        assert!(!pairs_are_nested(
+            &[true, false, false],
+            &[0, 1, 2, 2],
+            &[1, 2]
+        ));
     }
 
     #[test]
