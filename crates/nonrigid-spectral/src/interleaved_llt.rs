@@ -73,6 +73,8 @@ impl InterleavedLlt {
         let mut vals = Vec::with_capacity(values.len().saturating_sub(n));
         let mut inv_diag = Vec::with_capacity(n);
         let mut paired = Vec::with_capacity(n);
+        // The shared rows of a candidate pair (block rows), reused across supernodes.
+        let mut shared = Vec::new();
         col_ptr.push(0);
         let SymbolicCholeskyRaw::Supernodal(s) = symbolic.raw() else {
             return Err("faer returned a simplicial factor where supernodal was forced".into());
@@ -106,26 +108,18 @@ impl InterleavedLlt {
             while c < ncols {
                 let x = col(c);
                 inv_diag.push(x[c].recip());
-                if c + 1 < ncols && pair_pays(x, col(c + 1), c) {
-                    // Column c: row c + 1 (even if zero), then the rows where either column
-                    // of the pair is non-zero; column c + 1: those same rows.
+                if c + 1 < ncols && pair_rows(x, col(c + 1), c, &mut shared) {
+                    // Column c: row c + 1 (even if zero), then the shared rows; column c + 1:
+                    // the shared rows.
                     let y = col(c + 1);
                     row_idx.push(row_of(c + 1) as u32);
                     vals.push(x[c + 1]);
-                    for r in c + 2..nrows {
-                        if x[r] != 0.0 || y[r] != 0.0 {
-                            row_idx.push(row_of(r) as u32);
-                            vals.push(x[r]);
-                        }
-                    }
+                    row_idx.extend(shared.iter().map(|&r| row_of(r) as u32));
+                    vals.extend(shared.iter().map(|&r| x[r]));
                     col_ptr.push(row_idx.len());
                     inv_diag.push(y[c + 1].recip());
-                    for r in c + 2..nrows {
-                        if x[r] != 0.0 || y[r] != 0.0 {
-                            row_idx.push(row_of(r) as u32);
-                            vals.push(y[r]);
-                        }
-                    }
+                    row_idx.extend(shared.iter().map(|&r| row_of(r) as u32));
+                    vals.extend(shared.iter().map(|&r| y[r]));
                     col_ptr.push(row_idx.len());
                     paired.extend([true, false]);
                     c += 2;
@@ -558,19 +552,22 @@ impl InterleavedLlt {
     }
 }
 
-/// Whether columns `c` and `c + 1` of a supernode (`x`, `y`: their dense columns, diagonal
-/// block included) are better swept as a pair over the union of their rows below `c + 1`
-/// (zeros stored where only one of them is non-zero) than singly over their own non-zeros: a
-/// row of the pair costs one load and store of the right-hand sides for two updates, and the
-/// pair is taken while the union stores at most a third more entries than the two columns'
-/// non-zeros.
-fn pair_pays(x: &[f64], y: &[f64], c: usize) -> bool {
-    let (mut own, mut union) = (0usize, 0usize);
-    for (&a, &b) in x[c + 2..].iter().zip(&y[c + 2..]) {
+/// The rows below `c + 1` where either of the columns `c`, `c + 1` of a supernode (`x`, `y`:
+/// their dense columns, diagonal block included) is non-zero, into `shared`, and whether the
+/// two are better swept as a pair over those rows (zeros stored where only one of them is
+/// non-zero) than singly over their own non-zeros: a row of the pair costs one load and store
+/// of the right-hand sides for two updates, and the pair is taken while the union stores at most
+/// a third more entries than the two columns' non-zeros.
+fn pair_rows(x: &[f64], y: &[f64], c: usize, shared: &mut Vec<usize>) -> bool {
+    shared.clear();
+    let mut own = 0usize;
+    for (r, (&a, &b)) in x.iter().zip(y).enumerate().skip(c + 2) {
         own += usize::from(a != 0.0) + usize::from(b != 0.0);
-        union += usize::from(a != 0.0 || b != 0.0);
+        if a != 0.0 || b != 0.0 {
+            shared.push(r);
+        }
     }
-    3 * 2 * union <= 4 * own
+    3 * 2 * shared.len() <= 4 * own
 }
 
 /// Whether every pair of [`InterleavedLlt::paired`] is laid out as the sweeps assume: column `j`
