@@ -383,6 +383,20 @@ pub fn smallest_eigenpairs(
     lb: &LaplaceBeltrami,
     opts: &EigenOptions,
 ) -> Result<EigenPairs, SpectralError> {
+    if rayon::current_thread_index().is_none() {
+        // Called from outside the thread pool: the whole solve moves onto a pool thread, so each
+        // of its hundreds of parallel loops starts there instead of handing work across threads
+        // and blocking the caller (a context switch per loop).
+        return rayon::scope(|_| smallest_eigenpairs_in_pool(lb, opts));
+    }
+    smallest_eigenpairs_in_pool(lb, opts)
+}
+
+/// [`smallest_eigenpairs`] on a thread of the pool.
+fn smallest_eigenpairs_in_pool(
+    lb: &LaplaceBeltrami,
+    opts: &EigenOptions,
+) -> Result<EigenPairs, SpectralError> {
     let n = lb.n();
     if n == 0 {
         return Err(SpectralError::InvalidParameter("empty operator".into()));
@@ -912,36 +926,85 @@ pub(crate) fn norm1(lb: &LaplaceBeltrami) -> f64 {
         .fold(0.0, f64::max)
 }
 
-/// True relative residuals of the columns of `x` (n x k) with eigenvalues `lambda`: columns in
-/// parallel, each `L x` row by row from the stored columns of the symmetric `L` (a gather, so no
-/// `n x k` product is allocated), each column's sums in row order whatever the thread count.
+/// True relative residuals of the columns of `x` (n x k) with eigenvalues `lambda`: groups of
+/// [`RESIDUAL_GROUP`] columns in parallel, each group's `L x` gathered row by row from the
+/// stored columns of the symmetric `L` in one pass over `L` (so `L` is read once per group, not
+/// once per column, and no `n x k` product is allocated), each column's sums in row order
+/// whatever the thread count or grouping.
 fn true_residuals(lb: &LaplaceBeltrami, x: MatRef<'_, f64>, lambda: &[f64], l1: f64) -> Vec<f64> {
     use rayon::prelude::*;
-    (0..x.ncols())
+    let k = x.ncols();
+    let starts: Vec<usize> = (0..k).step_by(RESIDUAL_GROUP).collect();
+    let per_group: Vec<Vec<f64>> = starts
         .into_par_iter()
-        .map(|c| {
-            nonrigid_mesh::simd::with_avx2(
+        .map(|c0| {
+            let g = RESIDUAL_GROUP.min(k - c0);
+            nonrigid_mesh::simd::with_wide_simd(
                 #[inline(always)]
-                || column_residual(lb, x.col(c), lambda[c], l1),
+                || group_residuals(lb, x.subcols(c0, g), &lambda[c0..c0 + g], l1),
             )
+        })
+        .collect();
+    per_group.concat()
+}
+
+/// Columns per pass over `L` in [`true_residuals`] (one 64-byte row of them per stored entry).
+const RESIDUAL_GROUP: usize = 8;
+
+/// The relative residuals ([`residual_ratio`]'s formula) of at most [`RESIDUAL_GROUP`] columns:
+/// the group copied vertex-major, then per row `(L x)_i` for every column from row `i`'s stored
+/// entries, and the four sums of each column accumulated in row order.
+#[inline(always)]
+fn group_residuals(lb: &LaplaceBeltrami, x: MatRef<'_, f64>, lambda: &[f64], l1: f64) -> Vec<f64> {
+    const G: usize = RESIDUAL_GROUP;
+    let l = lb.stiffness.as_ref();
+    let (cp, ri, vals) = (l.symbolic().col_ptr(), l.symbolic().row_idx(), l.val());
+    let (n, g) = (x.nrows(), x.ncols());
+    debug_assert!(g <= G);
+    // Unused lanes hold zeros and are dropped at the end.
+    let mut xt = vec![0.0f64; n * G];
+    for c in 0..g {
+        for (i, &v) in x.col(c).iter().enumerate() {
+            xt[i * G + c] = v;
+        }
+    }
+    let mut lam = [0.0f64; G];
+    lam[..g].copy_from_slice(lambda);
+    let (mut r2, mut lx2, mut mx2, mut x2) = ([0.0f64; G], [0.0f64; G], [0.0f64; G], [0.0f64; G]);
+    for i in 0..n {
+        // As `Iterator::sum` of the products in stored order, per column.
+        let mut li = [-0.0f64; G];
+        for (&r, &v) in ri[cp[i]..cp[i + 1]].iter().zip(&vals[cp[i]..cp[i + 1]]) {
+            let xr: &[f64; G] = xt[r * G..r * G + G].try_into().expect("a row of G");
+            for c in 0..G {
+                li[c] += v * xr[c];
+            }
+        }
+        let mi = lb.mass[i];
+        let xi: &[f64; G] = xt[i * G..i * G + G].try_into().expect("a row of G");
+        for c in 0..G {
+            let mxi = mi * xi[c];
+            let res = li[c] - lam[c] * mxi;
+            r2[c] += res * res;
+            lx2[c] += li[c] * li[c];
+            mx2[c] += mxi * mxi;
+            x2[c] += xi[c] * xi[c];
+        }
+    }
+    (0..g)
+        .map(|c| {
+            r2[c].sqrt() / (lx2[c].sqrt() + lam[c].abs() * mx2[c].sqrt() + 1e-6 * l1 * x2[c].sqrt())
         })
         .collect()
 }
 
-/// The relative residual ([`residual_ratio`]) of one column, `L x` gathered row by row.
-#[inline(always)]
+/// The relative residual ([`residual_ratio`]) of one column, `L x` gathered row by row: the
+/// reference that [`group_residuals`] must reproduce bit for bit.
+#[cfg(test)]
 fn column_residual(lb: &LaplaceBeltrami, x: faer::ColRef<'_, f64>, lambda: f64, l1: f64) -> f64 {
     let l = lb.stiffness.as_ref();
     let (cp, ri, vals) = (l.symbolic().col_ptr(), l.symbolic().row_idx(), l.val());
-    let contiguous = x.try_as_col_major().map(|c| c.as_slice());
-    let owned: Vec<f64>;
-    let x: &[f64] = match contiguous {
-        Some(s) => s,
-        None => {
-            owned = x.iter().copied().collect();
-            &owned
-        }
-    };
+    let x: Vec<f64> = x.iter().copied().collect();
     let lx = (0..x.len()).map(|i| {
         ri[cp[i]..cp[i + 1]]
             .iter()
@@ -2811,6 +2874,60 @@ mod tests {
         for (x, y) in a.values.iter().zip(&b.values) {
             assert!((x - y).abs() <= 1e-9 * y.abs().max(1.0), "{x} vs {y}");
         }
+    }
+
+    #[test]
+    fn a_solve_from_outside_the_pool_gives_the_bytes_of_one_inside_it() {
+        let lb = wobbled_torus();
+        let opts = EigenOptions {
+            dense_below: 0,
+            ..EigenOptions::with_k(24)
+        };
+        // The test thread is not a pool thread, so this solve moves onto one.
+        assert!(rayon::current_thread_index().is_none());
+        let outside = smallest_eigenpairs(&lb, &opts).unwrap();
+        let inside = rayon::join(
+            || {
+                assert!(rayon::current_thread_index().is_some());
+                smallest_eigenpairs(&lb, &opts).unwrap()
+            },
+            || (),
+        )
+        .0;
+        assert_eq!(outside.method, "lanczos");
+        let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+        assert_eq!(bits(&outside.values), bits(&inside.values));
+        assert_eq!(bits(&outside.vectors), bits(&inside.vectors));
+    }
+
+    #[test]
+    fn grouped_residuals_equal_single_column_residuals_bit_for_bit() {
+        let lb = wobbled_torus();
+        let n = lb.n();
+        let l1 = norm1(&lb);
+        // 19 columns: two full groups and a partial one; smooth-ish and rough columns, with
+        // eigenvalue guesses of different sizes.
+        let x = Mat::<f64>::from_fn(n, 19, |i, c| {
+            ((i * (c + 3)) as f64 * 0.013).sin()
+                + if c % 3 == 0 {
+                    1e-3 * (i % 7) as f64
+                } else {
+                    0.0
+                }
+        });
+        let lambda: Vec<f64> = (0..19).map(|c| 0.5 * c as f64).collect();
+        let grouped = true_residuals(&lb, x.as_ref(), &lambda, l1);
+        assert_eq!(grouped.len(), 19);
+        for c in 0..19 {
+            let single = column_residual(&lb, x.col(c), lambda[c], l1);
+            assert_eq!(grouped[c].to_bits(), single.to_bits(), "column {c}");
+            assert!(single > 0.0 && single.is_finite());
+        }
+        // An exact eigenpair is far inside the tolerance: the constant vector, lambda = 0 (its
+        // residual is round-off in `L 1` over the null-vector floor of the denominator).
+        let ones = Mat::<f64>::from_fn(n, 1, |_, _| 1.0);
+        let r = true_residuals(&lb, ones.as_ref(), &[0.0], l1)[0];
+        assert!(r < 1e-9, "{r}");
     }
 
     #[test]
