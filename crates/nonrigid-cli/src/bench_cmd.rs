@@ -6,6 +6,11 @@
 //! times are the solve alone (our factorisation included, the operator's assembly excluded); the
 //! machine's one-minute load is read before and after each pair, because a shared machine
 //! distorts the ratio (scipy's threaded BLAS loses more to a busy machine than our solver does).
+//! `--threads 1,2` repeats each pair with both solvers on each thread count (ours in a thread
+//! pool of that size, scipy with its BLAS limited to as many threads through
+//! `OPENBLAS_NUM_THREADS`, `OMP_NUM_THREADS` and `MKL_NUM_THREADS`) and then compares each
+//! solver at its own fastest count, since neither is fastest on every count (scipy's `eigsh` at
+//! `k = 100` runs faster on one BLAS thread than on two on a 2-core machine).
 
 use crate::error::bad_input;
 use nonrigid_mesh::io::read_mesh;
@@ -49,6 +54,11 @@ pub struct SpectrumBenchArgs {
     /// Solve each case this many times on each side; the fastest counts.
     #[arg(long, default_value_t = 1)]
     repeat: usize,
+    /// Thread counts, comma-separated: each pair runs once per count, both solvers on that many
+    /// threads, and each solver's fastest count is compared at the end (default: one run on
+    /// this machine's thread pool, scipy with its BLAS defaults).
+    #[arg(long, value_delimiter = ',')]
+    threads: Vec<usize>,
     /// Also write the results as JSON to this file.
     #[arg(long)]
     json: Option<PathBuf>,
@@ -61,6 +71,9 @@ struct BenchRow {
     vertices: usize,
     operator: String,
     k: usize,
+    /// Threads of both solvers (ours: the pool's; scipy: its BLAS limit, or its default when
+    /// `--threads` was not given).
+    threads: usize,
     /// Our solve, seconds (fastest of `repeat`).
     nonrigid_seconds: f64,
     /// Our largest relative residual `|L x - lambda M x| / (|L|_1 |x|)`.
@@ -78,13 +91,29 @@ struct BenchRow {
     load_after: Option<f64>,
 }
 
+/// One mesh and `k` over several thread counts: each solver at its fastest count.
+#[derive(Serialize)]
+struct BestRow {
+    mesh: String,
+    k: usize,
+    nonrigid_seconds: f64,
+    nonrigid_threads: usize,
+    scipy_seconds: Option<f64>,
+    scipy_threads: Option<usize>,
+    /// `scipy_seconds / nonrigid_seconds`.
+    ratio: Option<f64>,
+}
+
 /// The JSON file's content.
 #[derive(Serialize)]
 struct BenchReport<'a> {
-    threads: usize,
+    /// The thread counts compared (one entry without `--threads`).
+    threads: &'a [usize],
     scipy: Option<&'a str>,
     scipy_skipped: Option<&'a str>,
     rows: &'a [BenchRow],
+    /// Each solver at its fastest thread count, per mesh and `k` (with several counts).
+    best: &'a [BestRow],
 }
 
 /// Runs `nonrigid bench ...`.
@@ -153,20 +182,28 @@ struct ScipyResult {
     eigenvalues: Vec<f64>,
 }
 
-/// scipy's fastest of `repeat` solves for `k` pairs of the pencil in `dir`.
+/// scipy's fastest of `repeat` solves for `k` pairs of the pencil in `dir`, its BLAS limited to
+/// `threads` when given.
 fn run_scipy(
     python: &Path,
     script: &Path,
     dir: &Path,
     k: usize,
     repeat: usize,
+    threads: Option<usize>,
 ) -> Result<ScipyResult, String> {
+    let mut cmd = Command::new(python);
+    cmd.arg(script)
+        .arg(dir)
+        .arg(k.to_string())
+        .args(["--json", "--repeat", &repeat.to_string()]);
+    if let Some(t) = threads {
+        for var in ["OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"] {
+            cmd.env(var, t.to_string());
+        }
+    }
     let text = run_python(
-        Command::new(python)
-            .arg(script)
-            .arg(dir)
-            .arg(k.to_string())
-            .args(["--json", "--repeat", &repeat.to_string()]),
+        &mut cmd,
         python,
         &format!("scipy_eigsh.py failed for k = {k}"),
     )?;
@@ -195,6 +232,37 @@ fn max_relative_difference(ours: &[f64], reference: &[f64]) -> f64 {
 /// tube is still about `1e-5` of `lambda_300`.
 const NULL_EIGENVALUE: f64 = 1e-9;
 
+/// Each solver's fastest row among `rows` (one mesh and `k`, one row per thread count; the
+/// first of equal times).
+fn best_of(rows: &[BenchRow]) -> BestRow {
+    let ours = rows
+        .iter()
+        .min_by(|a, b| a.nonrigid_seconds.total_cmp(&b.nonrigid_seconds))
+        .expect("one row per thread count");
+    let theirs = rows
+        .iter()
+        .filter_map(|r| r.scipy_seconds.map(|s| (s, r.threads)))
+        .min_by(|a, b| a.0.total_cmp(&b.0));
+    BestRow {
+        mesh: ours.mesh.clone(),
+        k: ours.k,
+        nonrigid_seconds: ours.nonrigid_seconds,
+        nonrigid_threads: ours.threads,
+        scipy_seconds: theirs.map(|t| t.0),
+        scipy_threads: theirs.map(|t| t.1),
+        ratio: theirs.map(|t| t.0 / ours.nonrigid_seconds),
+    }
+}
+
+/// "1 thread", "2 threads".
+fn threads_word(t: usize) -> String {
+    if t == 1 {
+        "1 thread".into()
+    } else {
+        format!("{t} threads")
+    }
+}
+
 fn fmt_opt(x: Option<f64>, f: impl Fn(f64) -> String) -> String {
     x.map(f).unwrap_or_else(|| "-".into())
 }
@@ -204,6 +272,24 @@ fn run_spectrum(args: SpectrumBenchArgs) -> anyhow::Result<()> {
     if args.k.is_empty() || args.k.contains(&0) {
         return Err(bad_input("--k: every number of pairs must be at least 1"));
     }
+    if args.threads.contains(&0) {
+        return Err(bad_input(
+            "--threads: every thread count must be at least 1",
+        ));
+    }
+    // One pool per requested count; without `--threads`, the global pool and scipy's defaults.
+    let mut pools = Vec::new();
+    for &t in &args.threads {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(t)
+            .build()
+            .map_err(|e| anyhow::anyhow!("cannot start a pool of {t} threads: {e}"))?;
+        pools.push((t, Some(pool)));
+    }
+    if pools.is_empty() {
+        pools.push((rayon::current_num_threads(), None));
+    }
+    let counts: Vec<usize> = pools.iter().map(|(t, _)| *t).collect();
     let repeat = args.repeat.max(1);
     // Every mesh is read and its operator built before anything is timed, so a bad file stops
     // the benchmark at once, naming itself.
@@ -224,25 +310,37 @@ fn run_spectrum(args: SpectrumBenchArgs) -> anyhow::Result<()> {
     } else {
         probe_scipy(&python)
     };
-    let threads = rayon::current_num_threads();
+    let on = if args.threads.is_empty() {
+        format!("{} threads (scipy: its BLAS default)", counts[0])
+    } else {
+        format!(
+            "{} threads, both solvers on each count",
+            counts
+                .iter()
+                .map(|t| t.to_string())
+                .collect::<Vec<_>>()
+                .join(" and ")
+        )
+    };
     match &scipy {
         Ok(v) => println!(
-            "nonrigid on {threads} threads against scipy {v} eigsh(L, k, M=M, sigma=-0.01) ({}); \
+            "nonrigid against scipy {v} eigsh(L, k, M=M, sigma=-0.01) ({}) on {on}; \
              solve times only, the fastest of {repeat}",
             python.display()
         ),
-        Err(why) => println!("scipy reference skipped: {why}; nonrigid on {threads} threads"),
+        Err(why) => println!("scipy reference skipped: {why}; nonrigid on {on}"),
     }
     let scratch = Scratch::new()?;
     let script = scratch.0.join("scipy_eigsh.py");
     std::fs::write(&script, SCIPY_SCRIPT)
         .map_err(|e| anyhow::anyhow!("cannot write {}: {e}", script.display()))?;
     println!(
-        "{:<24} {:>8} {:<10} {:>5} {:>11} {:>9} {:>7} {:>12} {:>12} {:>11}",
+        "{:<24} {:>8} {:<10} {:>5} {:>7} {:>11} {:>9} {:>7} {:>12} {:>12} {:>11}",
         "mesh",
         "vertices",
         "operator",
         "k",
+        "threads",
         "nonrigid s",
         "scipy s",
         "ratio",
@@ -251,6 +349,7 @@ fn run_spectrum(args: SpectrumBenchArgs) -> anyhow::Result<()> {
         "load before/after"
     );
     let mut rows = Vec::new();
+    let mut best_rows = Vec::new();
     let mut disagreements = Vec::new();
     for (path, lb, kind) in &cases {
         let n = lb.n();
@@ -267,85 +366,119 @@ fn run_spectrum(args: SpectrumBenchArgs) -> anyhow::Result<()> {
                 );
                 continue;
             }
-            let load_before = load_average();
-            let opts = EigenOptions::with_k(k);
-            let mut best: Option<(f64, nonrigid_spectral::eigen::EigenPairs)> = None;
-            for _ in 0..repeat {
-                let t = Instant::now();
-                let p = smallest_eigenpairs(lb, &opts)
-                    .map_err(|e| anyhow::anyhow!("{}: k = {k}: {e}", path.display()))?;
-                let s = t.elapsed().as_secs_f64();
-                if best.as_ref().is_none_or(|(b, _)| s < *b) {
-                    best = Some((s, p));
-                }
-            }
-            let (ours_s, pairs) = best.expect("repeat is at least 1");
-            let reference = match &scipy {
-                Ok(_) => match run_scipy(&python, &script, &scratch.0, k, repeat) {
-                    Ok(r) => Some(r),
-                    Err(why) => {
-                        eprintln!("warning: {}: {why}", path.display());
-                        None
+            let first_row = rows.len();
+            for (threads, pool) in &pools {
+                let load_before = load_average();
+                let opts = EigenOptions::with_k(k);
+                let mut best: Option<(f64, nonrigid_spectral::eigen::EigenPairs)> = None;
+                for _ in 0..repeat {
+                    let solve = || {
+                        let t = Instant::now();
+                        smallest_eigenpairs(lb, &opts).map(|p| (t.elapsed().as_secs_f64(), p))
+                    };
+                    let (s, p) = match pool {
+                        Some(pool) => pool.install(solve),
+                        None => solve(),
                     }
-                },
-                Err(_) => None,
-            };
-            let load_after = load_average();
-            let scipy_s = reference.as_ref().map(|r| r.seconds);
-            let diff = reference
-                .as_ref()
-                .map(|r| max_relative_difference(&pairs.values, &r.eigenvalues));
-            if let Some(d) = diff {
-                if d.is_nan() || d > AGREEMENT {
-                    disagreements.push(format!("{} k = {k}: {d:.2e}", path.display()));
+                    .map_err(|e| anyhow::anyhow!("{}: k = {k}: {e}", path.display()))?;
+                    if best.as_ref().is_none_or(|(b, _)| s < *b) {
+                        best = Some((s, p));
+                    }
                 }
+                let (ours_s, pairs) = best.expect("repeat is at least 1");
+                let reference = match &scipy {
+                    Ok(_) => {
+                        let limit = pool.as_ref().map(|_| *threads);
+                        match run_scipy(&python, &script, &scratch.0, k, repeat, limit) {
+                            Ok(r) => Some(r),
+                            Err(why) => {
+                                eprintln!("warning: {}: {why}", path.display());
+                                None
+                            }
+                        }
+                    }
+                    Err(_) => None,
+                };
+                let load_after = load_average();
+                let scipy_s = reference.as_ref().map(|r| r.seconds);
+                let diff = reference
+                    .as_ref()
+                    .map(|r| max_relative_difference(&pairs.values, &r.eigenvalues));
+                if let Some(d) = diff {
+                    if d.is_nan() || d > AGREEMENT {
+                        disagreements.push(format!(
+                            "{} k = {k} ({threads} threads): {d:.2e}",
+                            path.display()
+                        ));
+                    }
+                }
+                let row = BenchRow {
+                    mesh: path.display().to_string(),
+                    vertices: n,
+                    operator: kind.name().to_string(),
+                    k,
+                    threads: *threads,
+                    nonrigid_seconds: ours_s,
+                    max_residual: pairs.max_residual,
+                    converged: pairs.num_converged(opts.tol),
+                    scipy_seconds: scipy_s,
+                    ratio: scipy_s.map(|s| s / ours_s),
+                    max_rel_diff: diff,
+                    load_before,
+                    load_after,
+                };
+                let mut out = std::io::stdout().lock();
+                writeln!(
+                    out,
+                    "{:<24} {:>8} {:<10} {:>5} {:>7} {:>11.3} {:>9} {:>7} {:>12} {:>12.2e} {:>11}",
+                    row.mesh,
+                    n,
+                    match kind {
+                        OperatorKind::Cotangent => "cotangent",
+                        _ => "robust",
+                    },
+                    k,
+                    threads,
+                    ours_s,
+                    fmt_opt(scipy_s, |s| format!("{s:.3}")),
+                    fmt_opt(row.ratio, |r| format!("{r:.2}x")),
+                    fmt_opt(diff, |d| format!("{d:.2e}")),
+                    row.max_residual,
+                    format!(
+                        "{}/{}",
+                        fmt_opt(load_before, |l| format!("{l:.2}")),
+                        fmt_opt(load_after, |l| format!("{l:.2}"))
+                    )
+                )?;
+                out.flush()?;
+                rows.push(row);
             }
-            let row = BenchRow {
-                mesh: path.display().to_string(),
-                vertices: n,
-                operator: kind.name().to_string(),
-                k,
-                nonrigid_seconds: ours_s,
-                max_residual: pairs.max_residual,
-                converged: pairs.num_converged(opts.tol),
-                scipy_seconds: scipy_s,
-                ratio: scipy_s.map(|s| s / ours_s),
-                max_rel_diff: diff,
-                load_before,
-                load_after,
-            };
-            let mut out = std::io::stdout().lock();
-            writeln!(
-                out,
-                "{:<24} {:>8} {:<10} {:>5} {:>11.3} {:>9} {:>7} {:>12} {:>12.2e} {:>11}",
-                row.mesh,
-                n,
-                match kind {
-                    OperatorKind::Cotangent => "cotangent",
-                    _ => "robust",
-                },
-                k,
-                ours_s,
-                fmt_opt(scipy_s, |s| format!("{s:.3}")),
-                fmt_opt(row.ratio, |r| format!("{r:.2}x")),
-                fmt_opt(diff, |d| format!("{d:.2e}")),
-                row.max_residual,
-                format!(
-                    "{}/{}",
-                    fmt_opt(load_before, |l| format!("{l:.2}")),
-                    fmt_opt(load_after, |l| format!("{l:.2}"))
-                )
-            )?;
-            out.flush()?;
-            rows.push(row);
+            if pools.len() > 1 {
+                let best = best_of(&rows[first_row..]);
+                println!(
+                    "{:<24} {:>8} {:<10} {k:>5}   best: nonrigid {:.3} s on {}, scipy {} -> {}",
+                    best.mesh,
+                    n,
+                    "",
+                    best.nonrigid_seconds,
+                    threads_word(best.nonrigid_threads),
+                    match (best.scipy_seconds, best.scipy_threads) {
+                        (Some(s), Some(t)) => format!("{s:.3} s on {}", threads_word(t)),
+                        _ => "-".into(),
+                    },
+                    fmt_opt(best.ratio, |r| format!("{r:.2}x")),
+                );
+                best_rows.push(best);
+            }
         }
     }
     if let Some(path) = &args.json {
         let report = BenchReport {
-            threads,
+            threads: &counts,
             scipy: scipy.as_ref().ok().map(String::as_str),
             scipy_skipped: scipy.as_ref().err().map(String::as_str),
             rows: &rows,
+            best: &best_rows,
         };
         nonrigid_mesh::cache::write_atomic(path, &serde_json::to_vec_pretty(&report)?)
             .map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;

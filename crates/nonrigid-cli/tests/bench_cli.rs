@@ -1,7 +1,8 @@
 //! `nonrigid bench spectrum` through the binary: without scipy it times our solver and says the
 //! reference was skipped; with the interpreter `NONRIGID_TEST_PYTHON` names (required in CI) it
-//! runs scipy's `eigsh` on the same operator and the two spectra agree; a bad mesh or `--k 0` is a
-//! clear error before anything is timed.
+//! runs scipy's `eigsh` on the same operator and the two spectra agree; `--threads` gives a row
+//! per thread count and each solver's fastest; a bad mesh, `--k 0` or `--threads 0` is a clear
+//! error before anything is timed.
 
 use nonrigid_mesh::primitives::torus;
 use std::path::Path;
@@ -81,6 +82,54 @@ fn without_scipy_it_times_our_solver_and_says_the_reference_was_skipped() {
 }
 
 #[test]
+fn each_thread_count_gets_a_row_and_the_fastest_of_each_solver_is_reported() {
+    let dir = TempDir::new();
+    let mesh = torus_in(&dir);
+    let json = dir.path().join("bench.json");
+    let stdout = bench_ok(
+        &mesh,
+        &["--k", "10,20", "--threads", "1,2", "--no-scipy"],
+        &json,
+    );
+    assert!(stdout.contains("on 1 and 2 threads"), "{stdout}");
+    let report = json_of(&json);
+    assert_eq!(report["threads"], serde_json::json!([1, 2]));
+    let rows = report["rows"].as_array().unwrap();
+    let keys: Vec<(u64, u64)> = rows
+        .iter()
+        .map(|r| (r["k"].as_u64().unwrap(), r["threads"].as_u64().unwrap()))
+        .collect();
+    assert_eq!(keys, [(10, 1), (10, 2), (20, 1), (20, 2)]);
+    let best = report["best"].as_array().unwrap();
+    assert_eq!(best.len(), 2);
+    for (b, pair) in best.iter().zip(rows.chunks(2)) {
+        let fastest = pair
+            .iter()
+            .min_by(|x, y| {
+                let s = |r: &serde_json::Value| r["nonrigid_seconds"].as_f64().unwrap();
+                s(x).total_cmp(&s(y))
+            })
+            .unwrap();
+        assert_eq!(b["k"], pair[0]["k"]);
+        assert_eq!(b["nonrigid_seconds"], fastest["nonrigid_seconds"]);
+        assert_eq!(b["nonrigid_threads"], fastest["threads"]);
+        assert!(b["scipy_seconds"].is_null() && b["ratio"].is_null());
+        // The same pairs whatever the thread count.
+        assert_eq!(pair[0]["max_residual"], pair[1]["max_residual"]);
+    }
+    assert_eq!(stdout.matches("best: nonrigid").count(), 2, "{stdout}");
+    // A zero count is a clear error.
+    let out = nonrigid()
+        .args(["bench", "spectrum"])
+        .arg(&mesh)
+        .args(["--threads", "1,0", "--no-scipy"])
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("--threads"));
+}
+
+#[test]
 fn with_scipy_both_solvers_run_on_the_same_operator_and_agree() {
     let python = match std::env::var("NONRIGID_TEST_PYTHON") {
         Ok(p) if !p.is_empty() => p,
@@ -98,7 +147,16 @@ fn with_scipy_both_solvers_run_on_the_same_operator_and_agree() {
     let json = dir.path().join("bench.json");
     let stdout = bench_ok(
         &mesh,
-        &["--k", "40", "--repeat", "2", "--python", &python],
+        &[
+            "--k",
+            "40",
+            "--repeat",
+            "2",
+            "--threads",
+            "1,2",
+            "--python",
+            &python,
+        ],
         &json,
     );
     let report = json_of(&json);
@@ -106,16 +164,29 @@ fn with_scipy_both_solvers_run_on_the_same_operator_and_agree() {
         report["scipy"].as_str().unwrap().starts_with('1'),
         "{report}"
     );
-    let row = &report["rows"][0];
-    let (ours, theirs) = (
-        row["nonrigid_seconds"].as_f64().unwrap(),
-        row["scipy_seconds"].as_f64().unwrap(),
-    );
-    assert!(theirs > 0.0);
-    assert!((row["ratio"].as_f64().unwrap() - theirs / ours).abs() < 1e-9 * theirs / ours);
-    let diff = row["max_rel_diff"].as_f64().unwrap();
-    assert!(diff <= 1e-6, "eigenvalues differ from scipy's by {diff:e}");
-    assert!(stdout.contains(&format!("{diff:.2e}")), "{stdout}");
+    let rows = report["rows"].as_array().unwrap();
+    assert_eq!(rows.len(), 2);
+    for row in rows {
+        let (ours, theirs) = (
+            row["nonrigid_seconds"].as_f64().unwrap(),
+            row["scipy_seconds"].as_f64().unwrap(),
+        );
+        assert!(theirs > 0.0);
+        assert!((row["ratio"].as_f64().unwrap() - theirs / ours).abs() < 1e-9 * theirs / ours);
+        let diff = row["max_rel_diff"].as_f64().unwrap();
+        assert!(diff <= 1e-6, "eigenvalues differ from scipy's by {diff:e}");
+        assert!(stdout.contains(&format!("{diff:.2e}")), "{stdout}");
+    }
+    // Each solver's fastest count, and the ratio of those two times.
+    let best = &report["best"][0];
+    let s = |r: &serde_json::Value, key: &str| r[key].as_f64().unwrap();
+    let fastest_scipy = rows
+        .iter()
+        .map(|r| s(r, "scipy_seconds"))
+        .fold(f64::INFINITY, f64::min);
+    assert_eq!(s(best, "scipy_seconds"), fastest_scipy);
+    let ratio = fastest_scipy / s(best, "nonrigid_seconds");
+    assert!((s(best, "ratio") - ratio).abs() < 1e-9 * ratio);
 }
 
 #[test]
