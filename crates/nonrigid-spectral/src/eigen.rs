@@ -1528,8 +1528,13 @@ fn gemm_nn_sub(vt: MatRef<'_, f64>, c: MatRef<'_, f64>, w: MatMut<'_, f64>) {
 /// few correct digits, at twice the vector width and half the memory traffic.
 fn gemm_nn_sub_f32(vt: MatRef<'_, f32>, c: MatRef<'_, f64>, w: MatMut<'_, f64>) {
     let c32 = Mat::<f32>::from_fn(c.nrows(), c.ncols(), |i, k| c[(i, k)] as f32);
-    // The thread's one `f32` buffer holds the basis copy, so the temporaries are fresh.
-    gemm_nn_sub_in(vt, c32.as_ref(), w, |len| vec![0.0f32; len], drop);
+    gemm_nn_sub_in(
+        vt,
+        c32.as_ref(),
+        w,
+        crate::scratch::take_f32,
+        crate::scratch::put_f32,
+    );
 }
 
 /// The row-chunked `w -= v c` of [`gemm_nn_sub`] and [`gemm_nn_sub_f32`] in the scalar `T` of

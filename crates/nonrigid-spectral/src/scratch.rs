@@ -1,52 +1,92 @@
-//! Per-thread reusable `f64` buffers for the eigensolver's per-block temporaries.
+//! Reusable `f64` and `f32` buffers for the eigensolver's per-block temporaries and its basis.
 //!
 //! A block temporary of a 10K-vertex mesh is about 1.3 MB and its Krylov basis (and the basis's
-//! transpose) 64 MB each, above glibc's mmap threshold, so allocating them per Lanczos step or per
-//! mesh cost page faults and zeroing: about 7% of a solve and of the track's feature-point stage
-//! (perf). Each worker thread keeps its buffers for its next mesh.
+//! `f32` copy) tens of MB, above glibc's mmap threshold, so allocating them per Lanczos step or
+//! per mesh cost page faults and zeroing: about 7% of a solve and of the track's feature-point
+//! stage (perf). Buffers below [`SHARED_FROM`] values stay with the thread that used them (the
+//! block temporaries of the row- and column-parallel loops); larger ones (a basis, its copy, the
+//! Ritz vectors) go to one pool that every thread draws from, so the next solve reuses them
+//! whichever pool thread runs it (a solve started outside the rayon pool runs on any of its
+//! threads).
 
 use std::cell::RefCell;
+use std::sync::Mutex;
+
+/// Buffers of at least this many values (8 MB of `f64`) are shared by all threads.
+pub(crate) const SHARED_FROM: usize = 1 << 20;
+
+/// Buffers kept by each thread's pool and by the shared one (the largest are kept).
+const KEPT: usize = 4;
 
 thread_local! {
     static POOL: RefCell<Vec<Vec<f64>>> = const { RefCell::new(Vec::new()) };
-    static POOL_F32: RefCell<Option<Vec<f32>>> = const { RefCell::new(None) };
+    static POOL_F32: RefCell<Vec<Vec<f32>>> = const { RefCell::new(Vec::new()) };
 }
 
-/// An `f32` buffer of `len` values (arbitrary contents) from this thread's one-buffer `f32`
-/// pool (the basis's rounded copy); hand it back with [`put_f32`].
-pub(crate) fn take_f32(len: usize) -> Vec<f32> {
-    sized(
-        POOL_F32.with(|p| p.borrow_mut().take()).unwrap_or_default(),
-        len,
-        0.0,
-    )
-}
+static SHARED: Mutex<Vec<Vec<f64>>> = Mutex::new(Vec::new());
+static SHARED_F32: Mutex<Vec<Vec<f32>>> = Mutex::new(Vec::new());
 
-/// Returns a buffer from [`take_f32`] (the larger of it and the kept one is kept).
-pub(crate) fn put_f32(v: Vec<f32>) {
-    POOL_F32.with(|p| {
-        let mut p = p.borrow_mut();
-        if p.as_ref().is_none_or(|old| old.capacity() < v.capacity()) {
-            *p = Some(v);
-        }
-    });
-}
-
-/// A buffer of `len` values taken from this thread's pool (its contents are arbitrary finite
-/// values left by an earlier user, or zeros when it grew); hand it back with [`put`].
+/// A buffer of `len` values taken from this thread's pool, or from the shared one for large
+/// lengths (its contents are arbitrary finite values left by an earlier user, or zeros where it
+/// grew); hand it back with [`put`].
 pub(crate) fn take(len: usize) -> Vec<f64> {
-    // The smallest kept buffer that is large enough, else the largest (grown).
-    let v = POOL
-        .with(|p| {
-            let mut p = p.borrow_mut();
-            let fit = (0..p.len())
-                .filter(|&i| p[i].capacity() >= len)
-                .min_by_key(|&i| p[i].capacity())
-                .or_else(|| (0..p.len()).max_by_key(|&i| p[i].capacity()));
-            fit.map(|i| p.swap_remove(i))
-        })
-        .unwrap_or_default();
-    sized(v, len, 0.0)
+    let v = if len >= SHARED_FROM {
+        pick(&mut SHARED.lock().unwrap_or_else(|e| e.into_inner()), len)
+    } else {
+        POOL.with(|p| pick(&mut p.borrow_mut(), len))
+    };
+    sized(v.unwrap_or_default(), len, 0.0)
+}
+
+/// Returns a buffer from [`take`] (to the pool it came from, by its capacity).
+pub(crate) fn put(v: Vec<f64>) {
+    if v.capacity() >= SHARED_FROM {
+        keep(&mut SHARED.lock().unwrap_or_else(|e| e.into_inner()), v);
+    } else {
+        POOL.with(|p| keep(&mut p.borrow_mut(), v));
+    }
+}
+
+/// An `f32` buffer of `len` values (arbitrary contents), as [`take`]; hand it back with
+/// [`put_f32`].
+pub(crate) fn take_f32(len: usize) -> Vec<f32> {
+    let v = if len >= SHARED_FROM {
+        pick(
+            &mut SHARED_F32.lock().unwrap_or_else(|e| e.into_inner()),
+            len,
+        )
+    } else {
+        POOL_F32.with(|p| pick(&mut p.borrow_mut(), len))
+    };
+    sized(v.unwrap_or_default(), len, 0.0)
+}
+
+/// Returns a buffer from [`take_f32`].
+pub(crate) fn put_f32(v: Vec<f32>) {
+    if v.capacity() >= SHARED_FROM {
+        keep(&mut SHARED_F32.lock().unwrap_or_else(|e| e.into_inner()), v);
+    } else {
+        POOL_F32.with(|p| keep(&mut p.borrow_mut(), v));
+    }
+}
+
+/// Removes from `pool` the smallest buffer of at least `len` values, else the largest (which
+/// [`sized`] then replaces).
+fn pick<T>(pool: &mut Vec<Vec<T>>, len: usize) -> Option<Vec<T>> {
+    let fit = (0..pool.len())
+        .filter(|&i| pool[i].capacity() >= len)
+        .min_by_key(|&i| pool[i].capacity())
+        .or_else(|| (0..pool.len()).max_by_key(|&i| pool[i].capacity()));
+    fit.map(|i| pool.swap_remove(i))
+}
+
+/// Adds `v` to `pool`, dropping the smallest buffer beyond [`KEPT`].
+fn keep<T>(pool: &mut Vec<Vec<T>>, v: Vec<T>) {
+    pool.push(v);
+    if pool.len() > KEPT {
+        let smallest = (0..pool.len()).min_by_key(|&i| pool[i].capacity()).unwrap();
+        pool.swap_remove(smallest);
+    }
 }
 
 /// `v` at length `len`: truncated, or grown within its capacity, or else replaced by a fresh
@@ -61,18 +101,6 @@ fn sized<T: Copy>(mut v: Vec<T>, len: usize, zero: T) -> Vec<T> {
         v = vec![zero; len];
     }
     v
-}
-
-/// Returns a buffer from [`take`] to this thread's pool (the four largest are kept).
-pub(crate) fn put(v: Vec<f64>) {
-    POOL.with(|p| {
-        let mut p = p.borrow_mut();
-        p.push(v);
-        if p.len() > 4 {
-            let smallest = (0..p.len()).min_by_key(|&i| p[i].capacity()).unwrap();
-            p.swap_remove(smallest);
-        }
-    });
 }
 
 #[cfg(test)]
@@ -97,5 +125,54 @@ mod tests {
         super::put(super::take(3));
         let again = super::take(900);
         assert_eq!(again.as_ptr(), big_ptr);
+    }
+
+    #[test]
+    fn large_buffers_go_to_the_shared_pool_and_small_ones_stay_with_the_thread() {
+        let local_holds = |ptr: usize| {
+            super::POOL.with(|p| p.borrow().iter().any(|v| v.as_ptr() as usize == ptr))
+        };
+        let small = super::take(super::SHARED_FROM - 1);
+        let small_ptr = small.as_ptr() as usize;
+        super::put(small);
+        assert!(local_holds(small_ptr));
+        // Another thread does not get this thread's small buffer.
+        let other = std::thread::spawn(|| {
+            let v = super::take(super::SHARED_FROM - 1);
+            let p = v.as_ptr() as usize;
+            super::put(v);
+            p
+        })
+        .join()
+        .unwrap();
+        assert_ne!(other, small_ptr);
+        // A large one leaves this thread's pool for the shared one (where any thread may take
+        // it; which one does is not asserted, as other tests draw from it concurrently).
+        let big = super::take(super::SHARED_FROM);
+        let big_ptr = big.as_ptr() as usize;
+        super::put(big);
+        assert!(!local_holds(big_ptr));
+    }
+
+    #[test]
+    fn the_pools_hand_out_the_smallest_fit_and_keep_the_largest() {
+        let mut pool: Vec<Vec<f64>> = [10, 40, 20]
+            .iter()
+            .map(|&n| Vec::with_capacity(n))
+            .collect();
+        assert_eq!(super::pick(&mut pool, 15).unwrap().capacity(), 20);
+        // Nothing fits: the largest is handed out (to be replaced by a larger allocation).
+        assert_eq!(super::pick(&mut pool, 100).unwrap().capacity(), 40);
+        assert_eq!(pool.len(), 1);
+        for n in [5, 50, 30, 1, 70] {
+            super::keep(&mut pool, Vec::with_capacity(n));
+        }
+        let mut caps: Vec<usize> = pool.iter().map(|v| v.capacity()).collect();
+        caps.sort();
+        assert_eq!(caps, [10, 30, 50, 70]);
+        assert_eq!(
+            super::sized(Vec::<f64>::with_capacity(8), 6, 0.0),
+            vec![0.0; 6]
+        );
     }
 }
