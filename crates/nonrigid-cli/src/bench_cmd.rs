@@ -3,7 +3,9 @@
 //! robust intrinsic Delaunay one for a hazardous mesh) is solved for each `k` by
 //! [`smallest_eigenpairs`], then by `eigsh(L, k, M=M, sigma=-0.01)` through the repository's
 //! `scipy_eigsh.py` (embedded in the binary, run with the interpreter `--python` names). Both
-//! times are the solve alone (our factorisation included, the operator's assembly excluded); the
+//! times are the solve alone (our factorisation included, the operator's assembly excluded),
+//! the fastest of `--repeat` rounds in which the two solvers alternate (one solve each), so
+//! that both sample the same minutes of a machine whose speed drifts; the
 //! machine's one-minute load is read before and after each pair, because a shared machine
 //! distorts the ratio (scipy's threaded BLAS loses more to a busy machine than our solver does).
 //! `--threads 1,2` repeats each pair with both solvers on each thread count (ours in a thread
@@ -51,7 +53,8 @@ pub struct SpectrumBenchArgs {
     /// Time our solver only.
     #[arg(long)]
     no_scipy: bool,
-    /// Solve each case this many times on each side; the fastest counts.
+    /// Rounds per case, each one solve by our solver and then one by scipy; each solver's
+    /// fastest counts.
     #[arg(long, default_value_t = 1)]
     repeat: usize,
     /// Thread counts, comma-separated: each pair runs once per count, both solvers on that many
@@ -325,7 +328,7 @@ fn run_spectrum(args: SpectrumBenchArgs) -> anyhow::Result<()> {
     match &scipy {
         Ok(v) => println!(
             "nonrigid against scipy {v} eigsh(L, k, M=M, sigma=-0.01) ({}) on {on}; \
-             solve times only, the fastest of {repeat}",
+             solve times only, each solver's fastest of {repeat} alternating rounds",
             python.display()
         ),
         Err(why) => println!("scipy reference skipped: {why}; nonrigid on {on}"),
@@ -371,6 +374,10 @@ fn run_spectrum(args: SpectrumBenchArgs) -> anyhow::Result<()> {
                 let load_before = load_average();
                 let opts = EigenOptions::with_k(k);
                 let mut best: Option<(f64, nonrigid_spectral::eigen::EigenPairs)> = None;
+                let mut reference: Option<ScipyResult> = None;
+                let mut scipy_failed = false;
+                // The two solvers alternate, one solve each per round, so that both sample the
+                // same minutes of a machine whose speed drifts.
                 for _ in 0..repeat {
                     let solve = || {
                         let t = Instant::now();
@@ -384,21 +391,23 @@ fn run_spectrum(args: SpectrumBenchArgs) -> anyhow::Result<()> {
                     if best.as_ref().is_none_or(|(b, _)| s < *b) {
                         best = Some((s, p));
                     }
-                }
-                let (ours_s, pairs) = best.expect("repeat is at least 1");
-                let reference = match &scipy {
-                    Ok(_) => {
+                    if scipy.is_ok() && !scipy_failed {
                         let limit = pool.as_ref().map(|_| *threads);
-                        match run_scipy(&python, &script, &scratch.0, k, repeat, limit) {
-                            Ok(r) => Some(r),
+                        match run_scipy(&python, &script, &scratch.0, k, 1, limit) {
+                            Ok(r) => {
+                                if reference.as_ref().is_none_or(|b| r.seconds < b.seconds) {
+                                    reference = Some(r);
+                                }
+                            }
                             Err(why) => {
                                 eprintln!("warning: {}: {why}", path.display());
-                                None
+                                scipy_failed = true;
+                                reference = None;
                             }
                         }
                     }
-                    Err(_) => None,
-                };
+                }
+                let (ours_s, pairs) = best.expect("repeat is at least 1");
                 let load_after = load_average();
                 let scipy_s = reference.as_ref().map(|r| r.seconds);
                 let diff = reference

@@ -35,6 +35,15 @@ def solve(L, M, k):
     return np.sort(w), time.perf_counter() - t
 
 
+def warm_up():
+    """One small shift-invert solve first, so that the timed calls of a fresh process do not pay
+    for loading SuperLU, ARPACK and the BLAS threads (`nonrigid bench spectrum` starts a process
+    per round)."""
+    n = 400
+    lap = sp.diags([-np.ones(n - 1), 2.0 * np.ones(n), -np.ones(n - 1)], [-1, 0, 1]).tocsc()
+    eigsh(lap, k=6, M=sp.identity(n, format="csc"), sigma=-0.01, which="LM")
+
+
 def main():
     args = sys.argv[1:]
     as_json = "--json" in args
@@ -50,6 +59,7 @@ def main():
     n = mass.size
     M = sp.diags(mass).tocsc()
     if as_json:
+        warm_up()
         for k in ks:
             runs = [solve(L, M, k) for _ in range(repeat)]
             w, ts = min(runs, key=lambda r: r[1])
