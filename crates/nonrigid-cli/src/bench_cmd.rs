@@ -185,21 +185,17 @@ struct ScipyResult {
     eigenvalues: Vec<f64>,
 }
 
-/// scipy's fastest of `repeat` solves for `k` pairs of the pencil in `dir`, its BLAS limited to
-/// `threads` when given.
+/// One scipy solve for `k` pairs of the pencil in `dir`, its BLAS limited to `threads` when
+/// given.
 fn run_scipy(
     python: &Path,
     script: &Path,
     dir: &Path,
     k: usize,
-    repeat: usize,
     threads: Option<usize>,
 ) -> Result<ScipyResult, String> {
     let mut cmd = Command::new(python);
-    cmd.arg(script)
-        .arg(dir)
-        .arg(k.to_string())
-        .args(["--json", "--repeat", &repeat.to_string()]);
+    cmd.arg(script).arg(dir).arg(k.to_string()).arg("--json");
     if let Some(t) = threads {
         for var in ["OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"] {
             cmd.env(var, t.to_string());
@@ -370,9 +366,9 @@ fn run_spectrum(args: SpectrumBenchArgs) -> anyhow::Result<()> {
                 continue;
             }
             let first_row = rows.len();
+            let opts = EigenOptions::with_k(k);
             for (threads, pool) in &pools {
                 let load_before = load_average();
-                let opts = EigenOptions::with_k(k);
                 let mut best: Option<(f64, nonrigid_spectral::eigen::EigenPairs)> = None;
                 let mut reference: Option<ScipyResult> = None;
                 let mut scipy_failed = false;
@@ -393,7 +389,7 @@ fn run_spectrum(args: SpectrumBenchArgs) -> anyhow::Result<()> {
                     }
                     if scipy.is_ok() && !scipy_failed {
                         let limit = pool.as_ref().map(|_| *threads);
-                        match run_scipy(&python, &script, &scratch.0, k, 1, limit) {
+                        match run_scipy(&python, &script, &scratch.0, k, limit) {
                             Ok(r) => {
                                 if reference.as_ref().is_none_or(|b| r.seconds < b.seconds) {
                                     reference = Some(r);

@@ -48,6 +48,20 @@ fn bench_ok(mesh: &Path, args: &[&str], json: &Path) -> String {
     stdout
 }
 
+/// `nonrigid bench spectrum ARGS...`, which must fail: its exit code, stdout and stderr.
+fn bench_fails<S: AsRef<std::ffi::OsStr>>(args: &[S]) -> (Option<i32>, String, String) {
+    let out = nonrigid()
+        .args(["bench", "spectrum"])
+        .args(args)
+        .output()
+        .unwrap();
+    (
+        out.status.code(),
+        String::from_utf8_lossy(&out.stdout).into_owned(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
 fn json_of(path: &Path) -> serde_json::Value {
     serde_json::from_slice(&std::fs::read(path).unwrap()).unwrap()
 }
@@ -119,14 +133,10 @@ fn each_thread_count_gets_a_row_and_the_fastest_of_each_solver_is_reported() {
     }
     assert_eq!(stdout.matches("best: nonrigid").count(), 2, "{stdout}");
     // A zero count is a clear error.
-    let out = nonrigid()
-        .args(["bench", "spectrum"])
-        .arg(&mesh)
-        .args(["--threads", "1,0", "--no-scipy"])
-        .output()
-        .unwrap();
-    assert_eq!(out.status.code(), Some(2));
-    assert!(String::from_utf8_lossy(&out.stderr).contains("--threads"));
+    let mesh = mesh.to_str().unwrap();
+    let (code, _, stderr) = bench_fails(&[mesh, "--threads", "1,0", "--no-scipy"]);
+    assert_eq!(code, Some(2));
+    assert!(stderr.contains("--threads"));
 }
 
 #[test]
@@ -195,26 +205,15 @@ fn a_bad_mesh_or_k_zero_is_a_clear_error_before_any_timing() {
     let good = torus_in(&dir);
     let bad = dir.path().join("broken.off");
     std::fs::write(&bad, "OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1 7\n").unwrap();
-    let out = nonrigid()
-        .args(["bench", "spectrum"])
-        .arg(&good)
-        .arg(&bad)
-        .args(["--no-scipy"])
-        .output()
-        .unwrap();
-    assert_eq!(out.status.code(), Some(2));
-    let stderr = String::from_utf8_lossy(&out.stderr);
+    let (good, bad) = (good.to_str().unwrap(), bad.to_str().unwrap());
+    let (code, stdout, stderr) = bench_fails(&[good, bad, "--no-scipy"]);
+    assert_eq!(code, Some(2));
     assert!(stderr.contains("broken.off"), "{stderr}");
     assert!(
-        !String::from_utf8_lossy(&out.stdout).contains("torus.off"),
+        !stdout.contains("torus.off"),
         "nothing is timed before every mesh is read"
     );
-    let out = nonrigid()
-        .args(["bench", "spectrum"])
-        .arg(&good)
-        .args(["--k", "0", "--no-scipy"])
-        .output()
-        .unwrap();
-    assert_eq!(out.status.code(), Some(2));
-    assert!(String::from_utf8_lossy(&out.stderr).contains("--k"));
+    let (code, _, stderr) = bench_fails(&[good, "--k", "0", "--no-scipy"]);
+    assert_eq!(code, Some(2));
+    assert!(stderr.contains("--k"));
 }

@@ -992,9 +992,7 @@ fn group_residuals(lb: &LaplaceBeltrami, x: MatRef<'_, f64>, lambda: &[f64], l1:
         }
     }
     (0..g)
-        .map(|c| {
-            r2[c].sqrt() / (lx2[c].sqrt() + lam[c].abs() * mx2[c].sqrt() + 1e-6 * l1 * x2[c].sqrt())
-        })
+        .map(|c| residual_from_sums(r2[c], lx2[c], mx2[c], x2[c], lam[c], l1))
         .collect()
 }
 
@@ -1032,6 +1030,13 @@ fn residual_ratio<'m>(
         mx2 += mxi * mxi;
         x2 += xi * xi;
     }
+    residual_from_sums(r2, lx2, mx2, x2, lambda, l1)
+}
+
+/// [`residual_ratio`] from its four sums of squares: `|L x - lambda M x|^2`, `|L x|^2`,
+/// `|M x|^2` and `|x|^2`.
+#[inline(always)]
+fn residual_from_sums(r2: f64, lx2: f64, mx2: f64, x2: f64, lambda: f64, l1: f64) -> f64 {
     r2.sqrt() / (lx2.sqrt() + lambda.abs() * mx2.sqrt() + 1e-6 * l1 * x2.sqrt())
 }
 

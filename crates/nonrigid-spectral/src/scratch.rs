@@ -11,6 +11,7 @@
 
 use std::cell::RefCell;
 use std::sync::Mutex;
+use std::thread::LocalKey;
 
 /// Buffers of at least this many values (8 MB of `f64`) are shared by all threads.
 pub(crate) const SHARED_FROM: usize = 1 << 20;
@@ -26,53 +27,58 @@ thread_local! {
 static SHARED: Mutex<Vec<Vec<f64>>> = Mutex::new(Vec::new());
 static SHARED_F32: Mutex<Vec<Vec<f32>>> = Mutex::new(Vec::new());
 
+/// A list of kept buffers.
+type Pool<T> = Vec<Vec<T>>;
+
 /// A buffer of `len` values taken from this thread's pool, or from the shared one for large
 /// lengths (its contents are arbitrary finite values left by an earlier user, or zeros where it
 /// grew); hand it back with [`put`].
 pub(crate) fn take(len: usize) -> Vec<f64> {
-    let v = if len >= SHARED_FROM {
-        pick(&mut SHARED.lock().unwrap_or_else(|e| e.into_inner()), len)
-    } else {
-        POOL.with(|p| pick(&mut p.borrow_mut(), len))
-    };
-    sized(v.unwrap_or_default(), len, 0.0)
+    take_from(&POOL, &SHARED, len)
 }
 
 /// Returns a buffer from [`take`] (to the pool it came from, by its capacity).
 pub(crate) fn put(v: Vec<f64>) {
-    if v.capacity() >= SHARED_FROM {
-        keep(&mut SHARED.lock().unwrap_or_else(|e| e.into_inner()), v);
-    } else {
-        POOL.with(|p| keep(&mut p.borrow_mut(), v));
-    }
+    put_into(&POOL, &SHARED, v)
 }
 
 /// An `f32` buffer of `len` values (arbitrary contents), as [`take`]; hand it back with
 /// [`put_f32`].
 pub(crate) fn take_f32(len: usize) -> Vec<f32> {
-    let v = if len >= SHARED_FROM {
-        pick(
-            &mut SHARED_F32.lock().unwrap_or_else(|e| e.into_inner()),
-            len,
-        )
-    } else {
-        POOL_F32.with(|p| pick(&mut p.borrow_mut(), len))
-    };
-    sized(v.unwrap_or_default(), len, 0.0)
+    take_from(&POOL_F32, &SHARED_F32, len)
 }
 
 /// Returns a buffer from [`take_f32`].
 pub(crate) fn put_f32(v: Vec<f32>) {
-    if v.capacity() >= SHARED_FROM {
-        keep(&mut SHARED_F32.lock().unwrap_or_else(|e| e.into_inner()), v);
+    put_into(&POOL_F32, &SHARED_F32, v)
+}
+
+/// [`take`] for either scalar: the shared pool from [`SHARED_FROM`] values, else the thread's.
+fn take_from<T: Copy + Default>(
+    local: &'static LocalKey<RefCell<Pool<T>>>,
+    shared: &Mutex<Pool<T>>,
+    len: usize,
+) -> Vec<T> {
+    let v = if len >= SHARED_FROM {
+        pick(&mut shared.lock().unwrap_or_else(|e| e.into_inner()), len)
     } else {
-        POOL_F32.with(|p| keep(&mut p.borrow_mut(), v));
+        local.with(|p| pick(&mut p.borrow_mut(), len))
+    };
+    sized(v.unwrap_or_default(), len, T::default())
+}
+
+/// [`put`] for either scalar, by the buffer's capacity.
+fn put_into<T>(local: &'static LocalKey<RefCell<Pool<T>>>, shared: &Mutex<Pool<T>>, v: Vec<T>) {
+    if v.capacity() >= SHARED_FROM {
+        keep(&mut shared.lock().unwrap_or_else(|e| e.into_inner()), v);
+    } else {
+        local.with(|p| keep(&mut p.borrow_mut(), v));
     }
 }
 
 /// Removes from `pool` the smallest buffer of at least `len` values, else the largest (which
 /// [`sized`] then replaces).
-fn pick<T>(pool: &mut Vec<Vec<T>>, len: usize) -> Option<Vec<T>> {
+fn pick<T>(pool: &mut Pool<T>, len: usize) -> Option<Vec<T>> {
     let fit = (0..pool.len())
         .filter(|&i| pool[i].capacity() >= len)
         .min_by_key(|&i| pool[i].capacity())
@@ -81,7 +87,7 @@ fn pick<T>(pool: &mut Vec<Vec<T>>, len: usize) -> Option<Vec<T>> {
 }
 
 /// Adds `v` to `pool`, dropping the smallest buffer beyond [`KEPT`].
-fn keep<T>(pool: &mut Vec<Vec<T>>, v: Vec<T>) {
+fn keep<T>(pool: &mut Pool<T>, v: Vec<T>) {
     pool.push(v);
     if pool.len() > KEPT {
         let smallest = (0..pool.len()).min_by_key(|&i| pool[i].capacity()).unwrap();
